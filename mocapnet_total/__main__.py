@@ -1,0 +1,3 @@
+from mocapnet_total.cli import run
+
+run()

@@ -1,0 +1,40 @@
+"""The project's exceptions.
+
+Library code raises these; only the CLI turns them into one-line messages and exit codes,
+so a user never sees a traceback for bad input.
+"""
+
+from __future__ import annotations
+
+from os import PathLike
+
+
+class MocapnetError(Exception):
+    """Base class of every error the project raises on purpose."""
+
+
+class InputError(MocapnetError, ValueError):
+    """User input that cannot be used: names the file, the line (when known) and the problem."""
+
+    def __init__(self, problem: str, path: str | PathLike[str] | None = None,
+                 line: int | None = None) -> None:
+        self.problem = problem
+        self.path = None if path is None else str(path)
+        self.line = line
+        where = ""
+        if self.path is not None:
+            where = self.path if line is None else f"{self.path}:{line}"
+            where += ": "
+        super().__init__(where + problem)
+
+
+class BvhError(InputError):
+    """A BVH file that is malformed or does not fit the armature it is used with."""
+
+
+class LandmarkFileError(InputError):
+    """A landmark file (.pts, OpenPose JSON, MocapNET CSV, project JSONL) that is malformed."""
+
+
+class NotBuiltError(MocapnetError):
+    """A CLI subcommand or feature that the project has planned but not built yet."""

@@ -1,0 +1,1 @@
+"""Accuracy reports behind ``mocapnet-total evaluate``: each suite in its own module."""

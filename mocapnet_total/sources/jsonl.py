@@ -1,0 +1,342 @@
+"""The project's own landmark file, so a capture can be repeated without the detector.
+
+JSON Lines (optionally gzipped, ``.jsonl.gz``). Line 1 is a header::
+
+    {"format": "mocapnet-total-landmarks", "version": 1, "image_size": [w, h],
+     "fps": 30.0, "source": "clip.mp4", "layout": "face70+face478"}
+
+then one object per frame::
+
+    {"frame": 0, "t": 0.0, "face": [[x, y, c], ... 70] or null, "face478": [[x, y, z], ...]}
+
+``layout`` lists the parts the frames may carry: always ``face70``, optionally
+``body25``, ``left_hand21``, ``right_hand21``, ``face478``. A frame without a face has
+``"face": null`` and is still written. Pixels are rounded to 0.01 px and confidences to
+0.001 to keep files small. The writer flushes every frame, so a writer killed mid-run
+leaves a file whose complete lines all load; the reader drops a cut-off last line with a
+:class:`LandmarkFileWarning`.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+import warnings
+import zlib
+from pathlib import Path
+from types import TracebackType
+from typing import IO, Any
+
+import numpy as np
+
+from mocapnet_total.errors import LandmarkFileError
+from mocapnet_total.landmarks import N_FACE
+from mocapnet_total.sources._checks import PathArg, points_array
+from mocapnet_total.sources.sequence import (
+    N_BODY25,
+    N_FACE478,
+    N_HAND,
+    LandmarkFileWarning,
+    LandmarkSequence,
+)
+
+FORMAT = "mocapnet-total-landmarks"
+VERSION = 1
+
+# frame key -> (layout name, points, decimals of each column)
+PARTS: dict[str, tuple[str, int, tuple[int, int, int]]] = {
+    "face": ("face70", N_FACE, (2, 2, 3)),
+    "body": ("body25", N_BODY25, (2, 2, 3)),
+    "left_hand": ("left_hand21", N_HAND, (2, 2, 3)),
+    "right_hand": ("right_hand21", N_HAND, (2, 2, 3)),
+    "face478": ("face478", N_FACE478, (2, 2, 2)),
+}
+_KEY_OF_LAYOUT = {layout: key for key, (layout, _, _) in PARTS.items()}
+
+
+def is_gzip_path(path: PathArg) -> bool:
+    """Whether the file name asks for gzip (``.gz``)."""
+    return str(path).endswith(".gz")
+
+
+def _round(points: np.ndarray, decimals: tuple[int, int, int]) -> list[list[float]]:
+    cols = [np.round(points[:, k], d) for k, d in enumerate(decimals)]
+    return np.stack(cols, axis=1).tolist()
+
+
+def encode_part(key: str, points: np.ndarray | None) -> list[list[float]] | None:
+    """One part of a frame as JSON-ready rounded lists; ``None`` where nothing was seen.
+
+    Confidence-carrying parts with every confidence 0 become ``None`` (null), and so does
+    a ``face478`` with any NaN: in both cases the detector saw nothing on that frame.
+    """
+    if points is None:
+        return None
+    _, n, decimals = PARTS[key]
+    points = np.asarray(points, dtype=float)
+    if points.shape != (n, 3):
+        raise ValueError(f"{key} must be ({n}, 3), got {points.shape}")
+    if key == "face478":
+        if np.isnan(points).any():
+            return None
+    elif not (points[:, 2] > 0).any():
+        return None
+    if not np.isfinite(points).all():
+        raise ValueError(f"{key} has non-finite values")
+    return _round(points, decimals)
+
+
+def header_object(image_size: tuple[int, int], fps: float | None, source: str | None,
+                  parts: tuple[str, ...]) -> dict[str, Any]:
+    """The header line's object for a file whose frames carry ``parts`` (frame keys)."""
+    unknown = set(parts) - set(PARTS)
+    if unknown:
+        raise ValueError(f"unknown parts {sorted(unknown)}; known: {list(PARTS)}")
+    layout = "+".join(PARTS[k][0] for k in PARTS if k == "face" or k in parts)
+    w, h = image_size
+    return {"format": FORMAT, "version": VERSION, "image_size": [int(w), int(h)],
+            "fps": None if fps is None else float(fps), "source": source, "layout": layout}
+
+
+class LandmarkWriter:
+    """Streams frames to a landmark file, one flushed line per frame.
+
+    Use as a context manager. ``parts`` are the frame keys besides ``face`` that frames
+    may carry (``"body"``, ``"left_hand"``, ``"right_hand"``, ``"face478"``).
+    """
+
+    def __init__(self, path: PathArg, *, image_size: tuple[int, int],
+                 fps: float | None = None, source: str | None = None,
+                 parts: tuple[str, ...] = ()) -> None:
+        self.path = Path(path)
+        header = header_object(image_size, fps, source, tuple(parts))
+        self.parts = tuple(k for k in PARTS if k != "face" and k in parts)
+        self._raw: IO[bytes] = open(self.path, "wb")  # closed in close()
+        self._gz = gzip.GzipFile(filename="", mode="wb", fileobj=self._raw, mtime=0) \
+            if is_gzip_path(self.path) else None
+        self._last_frame: int | None = None
+        self._write_line(header)
+
+    def _write_line(self, obj: dict[str, Any]) -> None:
+        data = (json.dumps(obj, separators=(",", ":")) + "\n").encode("ascii")
+        if self._gz is not None:
+            self._gz.write(data)
+            self._gz.flush()  # a sync flush: everything so far decompresses on its own
+        else:
+            self._raw.write(data)
+        self._raw.flush()
+
+    def write(self, frame: int, t: float | None, face: np.ndarray | None,
+              **parts: np.ndarray | None) -> None:
+        """Write one frame; ``face`` is ``(70, 3)`` pixels + confidence, or ``None``."""
+        extra = set(parts) - set(self.parts)
+        if extra:
+            raise ValueError(f"parts {sorted(extra)} were not declared when the file was "
+                             f"opened (declared: {list(self.parts)})")
+        frame = int(frame)
+        if self._last_frame is not None and frame <= self._last_frame:
+            raise ValueError(f"frame {frame} after frame {self._last_frame}: "
+                             "frame numbers must increase")
+        self._last_frame = frame
+        obj: dict[str, Any] = {"frame": frame, "t": None if t is None else round(float(t), 6),
+                               "face": encode_part("face", face)}
+        for key in self.parts:
+            if key in parts:
+                obj[key] = encode_part(key, parts[key])
+        self._write_line(obj)
+
+    def close(self) -> None:
+        """Finish the file (ends the gzip stream)."""
+        if self._gz is not None:
+            self._gz.close()
+        self._raw.close()
+
+    def __enter__(self) -> LandmarkWriter:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+def write_landmarks(path: PathArg, seq: LandmarkSequence) -> None:
+    """Write a whole sequence as a landmark file."""
+    parts = tuple(k for k in PARTS if k != "face" and getattr(seq, k) is not None)
+    t = seq.timestamps
+    with LandmarkWriter(path, image_size=seq.image_size, fps=seq.fps, source=seq.source,
+                        parts=parts) as w:
+        for i in range(len(seq)):
+            w.write(int(seq.frames[i]), None if t is None else float(t[i]), seq.face[i],
+                    **{k: getattr(seq, k)[i] for k in parts})
+
+
+def _gunzip(data: bytes, path: Path) -> tuple[bytes, bool]:
+    """Everything a gzip stream holds, even cut short; and whether it was cut.
+
+    ``gzip.open`` raises on a cut stream and loses what it had buffered; a bare
+    decompressor hands back all that the writer's per-frame sync flushes made complete.
+    """
+    out, cut = [], False
+    while data:
+        z = zlib.decompressobj(16 + zlib.MAX_WBITS)
+        try:
+            out.append(z.decompress(data))
+        except zlib.error as e:
+            raise LandmarkFileError(f"not a readable gzip file ({e})", path) from None
+        if not z.eof:
+            cut = True
+            break
+        data = z.unused_data  # a further gzip member, as `cat a.gz b.gz` makes
+    return b"".join(out), cut
+
+
+def _read_text(path: Path) -> tuple[str, bool]:
+    """The file's text and whether its gzip stream was cut short."""
+    data, cut = path.read_bytes(), False
+    if is_gzip_path(path):
+        data, cut = _gunzip(data, path)
+    try:
+        return data.decode("utf-8"), cut
+    except UnicodeDecodeError as e:
+        raise LandmarkFileError(f"not UTF-8 text (byte {e.start})", path) from None
+
+
+def _parse_header(line: str, path: Path) -> dict[str, Any]:
+    try:
+        head = json.loads(line)
+    except json.JSONDecodeError as e:
+        raise LandmarkFileError(f"header is not valid JSON: {e.msg}", path, 1) from None
+    if not isinstance(head, dict) or head.get("format") != FORMAT:
+        raise LandmarkFileError(f"header must be an object with \"format\": \"{FORMAT}\"",
+                                path, 1)
+    version = head.get("version")
+    if version != VERSION:
+        raise LandmarkFileError(f"version {version!r} is not supported (this reader "
+                                f"reads version {VERSION})", path, 1)
+    size = head.get("image_size")
+    if not (isinstance(size, list) and len(size) == 2
+            and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)):
+        raise LandmarkFileError(f"image_size must be [width, height] in pixels, got {size!r}",
+                                path, 1)
+    fps = head.get("fps")
+    if fps is not None and not (_is_number(fps) and fps > 0):
+        raise LandmarkFileError(f"fps must be a positive number or null, got {fps!r}", path, 1)
+    source = head.get("source")
+    if source is not None and not isinstance(source, str):
+        raise LandmarkFileError(f"source must be a string or null, got {source!r}", path, 1)
+    layout = head.get("layout")
+    names = layout.split("+") if isinstance(layout, str) else []
+    if not names or names[0] != "face70" or any(n not in _KEY_OF_LAYOUT for n in names):
+        raise LandmarkFileError(f"layout must be 'face70' plus optional '+' parts from "
+                                f"{[p[0] for p in PARTS.values()][1:]}, got {layout!r}",
+                                path, 1)
+    return head
+
+
+def _is_number(v: object) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _parse_frame(line: str, path: Path, lineno: int, keys: tuple[str, ...]
+                 ) -> tuple[int, float | None, dict[str, np.ndarray | None]]:
+    try:
+        obj = json.loads(line)
+    except json.JSONDecodeError as e:
+        raise LandmarkFileError(f"not valid JSON: {e.msg} (column {e.colno})",
+                                path, lineno) from None
+    if not isinstance(obj, dict):
+        raise LandmarkFileError("a frame line must be a JSON object", path, lineno)
+    unknown = set(obj) - {"frame", "t", *keys}
+    if unknown:
+        raise LandmarkFileError(f"keys {sorted(unknown)} are not in the header's layout",
+                                path, lineno)
+    frame = obj.get("frame")
+    if not isinstance(frame, int) or isinstance(frame, bool):
+        raise LandmarkFileError(f"'frame' must be an integer, got {frame!r}", path, lineno)
+    t = obj.get("t")
+    if t is not None and not (_is_number(t) and np.isfinite(t)):
+        raise LandmarkFileError(f"'t' must be seconds or null, got {t!r}", path, lineno)
+    parts: dict[str, np.ndarray | None] = {}
+    for key in keys:
+        values = obj.get(key)
+        if values is None:
+            parts[key] = None
+            continue
+        arr = points_array(values, PARTS[key][1], key, path, lineno)
+        if key != "face478" and ((arr[:, 2] < 0) | (arr[:, 2] > 1)).any():
+            raise LandmarkFileError(f"{key}: confidences must lie in [0, 1]", path, lineno)
+        parts[key] = arr
+    return frame, t, parts
+
+
+def parse_landmarks(text: str, path: PathArg = "<jsonl>", *, cut: bool = False
+                    ) -> LandmarkSequence:
+    """Parse landmark-file text; ``cut`` says the stream itself ended early (gzip)."""
+    path = Path(path)
+    lines = text.split("\n")
+    complete = lines[:-1]  # every piece before the last "\n"
+    tail = lines[-1]
+    if not text.strip():
+        raise LandmarkFileError("empty file: no header line", path)
+    if not complete:
+        raise LandmarkFileError("the header line is cut off (no newline)", path, 1)
+    head = _parse_header(complete[0], path)
+    keys = tuple(_KEY_OF_LAYOUT[n] for n in head["layout"].split("+"))
+
+    frames: list[int] = []
+    times: list[float | None] = []
+    parts: dict[str, list[np.ndarray | None]] = {k: [] for k in keys}
+
+    def add(lineno: int, parsed: tuple[int, float | None, dict[str, np.ndarray | None]]
+            ) -> None:
+        frame, t, got = parsed
+        if frames and frame <= frames[-1]:
+            raise LandmarkFileError(f"frame {frame} after frame {frames[-1]}: frame "
+                                    "numbers must increase", path, lineno)
+        if times and (t is None) != (times[-1] is None):
+            raise LandmarkFileError("'t' must be given on every frame or on none",
+                                    path, lineno)
+        frames.append(frame)
+        times.append(t)
+        for k in keys:
+            parts[k].append(got[k])
+
+    for i, line in enumerate(complete[1:], start=2):
+        if not line.strip():
+            raise LandmarkFileError("blank line", path, i)
+        add(i, _parse_frame(line, path, i, keys))
+    last = len(complete) + 1
+    if tail.strip():
+        try:
+            parsed = _parse_frame(tail, path, last, keys)
+        except LandmarkFileError as e:
+            warnings.warn(f"{path}:{last}: dropped a cut-off last line ({e.problem}); "
+                          f"{len(frames)} complete frames read", LandmarkFileWarning,
+                          stacklevel=3)
+        else:
+            add(last, parsed)
+    elif cut:
+        warnings.warn(f"{path}: the gzip stream ends early (writer stopped?); "
+                      f"{len(frames)} complete frames read", LandmarkFileWarning,
+                      stacklevel=3)
+
+    n = len(frames)
+    arrays: dict[str, np.ndarray] = {}
+    for k in keys:
+        fill = np.nan if k == "face478" else 0.0
+        arr = np.full((n, PARTS[k][1], 3), fill)
+        for i, a in enumerate(parts[k]):
+            if a is not None:
+                arr[i] = a
+        arrays[k] = arr
+    timestamps = None if not times or times[0] is None else np.array(times, dtype=float)
+    return LandmarkSequence(image_size=tuple(head["image_size"]), timestamps=timestamps,
+                            frames=np.array(frames, dtype=np.int64), fps=head.get("fps"),
+                            source=head.get("source"), **arrays)
+
+
+def read_landmarks(path: PathArg) -> LandmarkSequence:
+    """Read a landmark file (``.jsonl`` or ``.jsonl.gz``), see :func:`parse_landmarks`."""
+    path = Path(path)
+    text, cut = _read_text(path)
+    return parse_landmarks(text, path, cut=cut)
