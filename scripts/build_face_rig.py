@@ -29,7 +29,7 @@ DEFAULT_SHAPE = REPO.parent / "shared" / "data" / "shapes3d" / "ptgaze_face_mode
 # The head joint (skull base) relative to the nose tip, cm (armature axes). The rig's
 # coordinates are "head-local": origin at the head joint.
 HEAD_FROM_NOSE_TIP = np.array([0.0, -1.5, -10.0])
-NECK1_BELOW_HEAD = np.array([0.0, -5.4, -1.6])
+NECK1_BELOW_HEAD = np.array([0.0, -7.0, -1.5])  # as in the default armature
 EYEBALL_RADIUS = 1.2  # cm; the pupil sits this far in front of the eyeball centre
 PUPIL_FORWARD = 0.25  # cm in front of the mean depth of the eye's six landmarks
 
@@ -191,7 +191,7 @@ def build(shape_path: Path) -> dict:
         "eyeball_radius_cm": EYEBALL_RADIUS,
         "points": np.round(points - head, 5).tolist(),
         "joints": [{"name": n, "parent": joints[n][0],
-                    "position": np.round(joints[n][1] - head, 5).tolist()} for n in order],
+                    "position": np.round(joints[n][1] - head, 4).tolist()} for n in order],
         "weights": {str(i): {j: round(v, 6) for j, v in sorted(w.items())}
                     for i, w in sorted(weights.items())},
     }

@@ -137,3 +137,40 @@ def test_detector_noise_is_proportional_to_face_size() -> None:
     err = np.linalg.norm(s.points[..., :2] - s.clean, axis=-1).mean(axis=1) / d_outer
     # Mean 2D error of an isotropic Gaussian is σ·sqrt(π/2); σ/d_outer is drawn per sample.
     np.testing.assert_allclose(err, s.noise * np.sqrt(np.pi / 2), rtol=0.35, atol=2e-4)
+
+
+def test_armature_forward_kinematics_moves_the_points_the_rig_moves() -> None:
+    """The armature's face bones are the rig's: skinning with BVH FK equals the rig."""
+    from mocapnet_total.bvh import default_armature
+
+    arm = default_armature()
+    rng = np.random.default_rng(11)
+    n = 8
+    frames = np.zeros((n, arm.n_channels))
+    values = np.zeros((n, C))
+    for i, spec in enumerate(RIG.channels):
+        values[:, i] = rng.uniform(spec.lo, spec.hi, n)
+        frames[:, arm.channel_index(spec.name)] = values[:, i]
+    for name in ("neck1_Zrotation", "neck1_Xrotation", "neck1_Yrotation"):
+        frames[:, arm.channel_index(name)] = rng.uniform(-30, 30, n)
+    frames[:, arm.channel_index("hip_Xposition")] = rng.uniform(-50, 50, n)
+    pos, rot = arm.forward_kinematics(frames, return_rotations=True)
+    rest = arm.rest_positions()
+    head = arm.joint_index("head")
+    # Rig joints sit where the armature's do, relative to the head.
+    for j, name in enumerate(RIG.joint_names):
+        np.testing.assert_allclose(rest[arm.joint_index(name)] - rest[head],
+                                   RIG.positions[j] - RIG.positions[RIG.joint_index("head")],
+                                   atol=1e-6, err_msg=name)
+    p_rest = RIG.points + rest[head]  # world rest landmarks
+
+    def bone(name: str, p: np.ndarray) -> np.ndarray:
+        k = arm.joint_index(name)
+        return np.einsum("nij,pj->npi", rot[:, k], p - rest[k]) + pos[:, k, None]
+
+    skinned = RIG.rest_weight[None, :, None] * bone("head", p_rest)
+    for j, ids, w in RIG.skin:
+        skinned[:, ids] += w[None, :, None] * bone(RIG.joint_names[j], p_rest)[:, ids]
+    local = pose_points(RIG, values)
+    rig_world = np.einsum("nij,npj->npi", rot[:, head], local) + pos[:, head, None]
+    np.testing.assert_allclose(skinned, rig_world, atol=1e-9)

@@ -1,0 +1,1 @@
+"""Face capture: region tables (``regions``) and their eNSRM descriptors (``descriptor``)."""

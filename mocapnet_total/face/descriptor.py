@@ -1,0 +1,335 @@
+"""eNSRM descriptors of face regions (the paper's equation (1)), vectorised over frames.
+
+For a region with entries p_1..p_K (see :mod:`mocapnet_total.face.regions`) and frames of
+70 points ``(x_px, y_px, confidence)``:
+
+1. occlusion: a point with confidence < ``threshold`` (0.4 in the paper), or a non-finite
+   coordinate, is occluded; a virtual entry is visible only if all its sources are;
+2. alignment: the region is rotated about its root so its alignment vector points along
+   the region's direction (eye corners horizontal, chin → nose vertical); the entries
+   (real, halfway and offset points, "1b" below) are built in this aligned frame, so the
+   pupil's offset points turn with the face;
+3. off-diagonal, for visible a ≠ b: c = (b_x, b_y − |b − a|) and
+   eNSRM(a, b) = (2/π)·atan((ab × cb) / (ab · cb));
+4. diagonal: |a R|, the distance of each entry from the root R, in units of the region's
+   face scale (or raw pixels); zero where the root (or, scaled, the scale) is missing;
+5. occluded entries get zero rows and columns.
+
+Coordinates stay in pixels, with the same unit on x and y: the paper's [0, 1] coordinates
+divide x and y by different numbers (width, height), which skews every angle with the
+aspect ratio. Nothing here depends on the image size.
+
+On the formula (step 3). Since c lies straight above b at distance |ab|, cb = (0, |ab|),
+so ab × cb = |ab|·ab_x and ab · cb = |ab|·ab_y: the value is (2/π)·atan(ab_x / ab_y),
+the orientation of the line ab against the vertical axis. The |·| that the paper prints
+around the cross product is read as the 2D cross product (a determinant, signed), not its
+absolute value: with the absolute value, a point left of another and one right of it
+would give the same number, so the descriptor could not tell gaze left from gaze right,
+nor a face from its mirror image (the very symmetry the left eye relies on). The name,
+Normalised *Signed* Rotation Matrix, agrees. The paper's own remarks fix the rest:
+atan (not atan2) with values in (−π/2, π/2) times 2/π gives [−1, 1], and aligning the eye
+horizontally "to make eNSRM value magnitudes bigger" only makes sense for atan of this
+ratio (near-horizontal pairs reach ±1). Consequences, kept on purpose: the matrix is
+symmetric (a line has one orientation seen from either end), and a pair whose ab is
+horizontal (ab · cb = 0, atan(±∞)) sits where +1 and −1 meet; it gets +1 from both ends,
+never NaN or inf. Coincident points (|ab| = 0) give 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from mocapnet_total import landmarks as lm
+from mocapnet_total.errors import InputError
+from mocapnet_total.face.regions import REYE, Midpoint, Offset, Region
+
+OCCLUSION_THRESHOLD = 0.4
+"""Paper: a 2D joint with confidence < 0.4 counts as occluded."""
+MAX_MISSING = 0.15
+"""Paper: an ensemble with more than 15 % missing input is not executed."""
+
+Diagonal = Literal["scaled", "raw"]
+
+_CHUNK = 8192  # frames per block: keeps the (frames, pairs) temporaries in cache
+
+
+@dataclass(frozen=True, eq=False)
+class RegionDescriptor:
+    """eNSRM of one region. Arrays have a leading frame axis F unless the input was one face."""
+
+    region: Region
+    matrix: np.ndarray
+    """(F, K, K) float32, values of the off-diagonal in [−1, 1]."""
+    visible: np.ndarray
+    """(F, K) bool: which entries were visible (others have zero rows/columns)."""
+    missing_fraction: np.ndarray
+    """(F,) float: share of the region's real inputs (``region.inputs``) that are occluded."""
+    aligned: np.ndarray
+    """(F,) bool: the alignment was applied (its two points visible and apart)."""
+    frame_ok: np.ndarray
+    """(F,) bool: root, alignment and scale points visible, scale non-zero."""
+
+    @property
+    def usable(self) -> np.ndarray:
+        """(F,) bool: run the region's network (≤ 15 % missing and a defined frame)."""
+        return (self.missing_fraction <= MAX_MISSING) & self.frame_ok
+
+    def flat(self) -> np.ndarray:
+        """Network input, (F, K·K) float32 (row-major)."""
+        return flatten(self.matrix)
+
+
+def flatten(matrix: np.ndarray) -> np.ndarray:
+    """(..., K, K) → (..., K·K), row-major, as the network reads it."""
+    m = np.asarray(matrix)
+    return m.reshape(*m.shape[:-2], m.shape[-1] * m.shape[-2])
+
+
+def _as_frames(points: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Validate ``(70, 3)`` or ``(F, 70, 3)``; return ``(F, 70, 3)`` float64 and single-ness."""
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim == 2:
+        p, single = p[None], True
+    else:
+        single = False
+    if p.ndim != 3 or p.shape[1:] != (lm.N_FACE, 3):
+        raise InputError(
+            f"face points must be (70, 3) or (frames, 70, 3) [x, y, confidence], "
+            f"got {np.shape(points)}"
+        )
+    return p, single
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """A region turned into index and weight arrays (built once per region)."""
+
+    src: np.ndarray          # (M,) real point indices the region reads
+    dep: np.ndarray          # (K, M) float32: entry k depends on source m
+    inputs: np.ndarray       # (M,) bool: source is one of region.inputs
+    required: np.ndarray     # (M,) bool: source is one of region.required
+    build: np.ndarray        # (M, K): entries as weighted sums of sources (1, or ½ + ½)
+    shift: np.ndarray        # (2, K): offsets of virtual entries, in scale units
+    pair_i: np.ndarray       # (P,) upper-triangle pairs i < j (the matrix is symmetric)
+    pair_j: np.ndarray
+    pairs: np.ndarray        # (K, P): column q gives p_j − p_i for pair q (b − a, a=i, b=j)
+    layout: np.ndarray       # (K·K,) where entry (i, j) comes from in [pairs..., diagonal...]
+    root_m: int
+    align_m: tuple[int, int] | None
+    align_dir: np.ndarray
+    scale_m: np.ndarray      # (S, 2) source positions of the scale segments
+
+
+_PLANS: dict[Region, _Plan] = {}
+
+
+def _plan(region: Region) -> _Plan:
+    """Index arrays of a region, cached: the region is frozen and hashable."""
+    if region in _PLANS:
+        return _PLANS[region]
+    src = np.array(sorted(region.depends_on), dtype=np.intp)
+    pos = {int(p): m for m, p in enumerate(src)}
+    k_entries = region.size
+    dep = np.zeros((k_entries, src.size), dtype=np.float32)
+    build = np.zeros((src.size, k_entries))
+    shift = np.zeros((2, k_entries))
+    for k, e in enumerate(region.entries):
+        for s in region.sources(e):
+            dep[k, pos[s]] = 1.0
+        if isinstance(e, Midpoint):
+            build[pos[e.a], k] = build[pos[e.b], k] = 0.5
+        elif isinstance(e, Offset):
+            build[pos[e.base], k] = 1.0
+            shift[:, k] = e.dx, e.dy
+        else:
+            build[pos[e], k] = 1.0
+    pi, pj = np.triu_indices(k_entries, 1)
+    eye = np.eye(k_entries)
+    layout = np.empty((k_entries, k_entries), dtype=np.intp)
+    layout[pi, pj] = layout[pj, pi] = np.arange(pi.size)
+    layout[np.diag_indices(k_entries)] = pi.size + np.arange(k_entries)
+    al = region.alignment
+    direction = (np.zeros(2) if al is None else
+                 np.asarray(al.direction, dtype=np.float64) / np.hypot(*al.direction))
+    plan = _Plan(
+        src=src,
+        dep=dep,
+        inputs=np.isin(src, sorted(region.inputs)),
+        required=np.isin(src, sorted(region.required)),
+        build=build,
+        shift=shift,
+        pair_i=pi,
+        pair_j=pj,
+        pairs=eye[:, pj] - eye[:, pi],
+        layout=layout.ravel(),
+        root_m=pos[region.root],
+        align_m=None if al is None else (pos[al.origin], pos[al.target]),
+        align_dir=direction,
+        scale_m=np.array([(pos[a], pos[b]) for a, b in region.scale], dtype=np.intp),
+    )
+    _PLANS[region] = plan
+    return plan
+
+
+def _rotation(x: np.ndarray, y: np.ndarray, vis: np.ndarray, plan: _Plan
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Step 2: per-frame (cos, sin) that turn the alignment vector onto its direction.
+
+    Frames without both alignment points (or with them coincident) keep the identity and
+    report ``aligned = False``.
+    """
+    n = x.shape[0]
+    cos, sin = np.ones(n), np.zeros(n)
+    if plan.align_m is None:
+        return cos, sin, np.zeros(n, dtype=bool)
+    o, t = plan.align_m
+    vx, vy = x[:, t] - x[:, o], y[:, t] - y[:, o]
+    length = np.hypot(vx, vy)
+    ok = vis[:, o] & vis[:, t] & (length > 0)
+    ux, uy = vx[ok] / length[ok], vy[ok] / length[ok]
+    dx, dy = plan.align_dir
+    cos[ok] = ux * dx + uy * dy   # u · d
+    sin[ok] = ux * dy - uy * dx   # u × d
+    return cos, sin, ok
+
+
+HORIZONTAL_TOL = 1e-6
+"""Radians: a pair this close to horizontal counts as horizontal (+1), so rounding in the
+alignment cannot flip the aligned pair itself between −1 and +1 (far below any landmark
+noise, above float32 resolution)."""
+
+
+def _orientation(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """Step 3: (2/π)·atan((ab × cb) / (ab · cb)) = (2/π)·atan(dx / dy), without dividing.
+
+    ab × cb = |ab|·dx and ab · cb = |ab|·dy share |ab| > 0, so atan2 on (dx, dy), with the
+    pair flipped to dy ≥ 0, is atan of the ratio; dy = 0 (horizontal) gives +1 from either
+    end, dx = dy = 0 gives 0. Works in place on ``dx`` and ``dy`` (float32: the result is
+    float32 anyway, and the differences were taken in float64).
+    """
+    one = np.ones((), dtype=dx.dtype)
+    dx *= np.copysign(one, dy)
+    np.abs(dy, out=dy)
+    theta = np.arctan2(dx, dy, out=dx)                     # in [−π/2, π/2]
+    horizontal = theta < np.asarray(-np.pi / 2 + HORIZONTAL_TOL, dtype=dx.dtype)
+    np.putmask(theta, horizontal, np.asarray(np.pi / 2, dtype=dx.dtype))
+    theta *= np.asarray(2.0 / np.pi, dtype=dx.dtype)
+    return theta
+
+
+def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal
+           ) -> tuple[np.ndarray, ...]:
+    """eNSRM of one block of frames ``(n, 70, 3)``."""
+    n = p.shape[0]
+    k_entries = plan.dep.shape[0]
+    raw = p[:, plan.src]                                     # (n, M, 3)
+    x, y = raw[..., 0], raw[..., 1]
+    # 1. occlusion of real points (confidence < threshold, or coordinates not finite)
+    vis_src = (raw[..., 2] >= threshold) & np.isfinite(x) & np.isfinite(y)
+    x, y = np.where(vis_src, x, 0.0), np.where(vis_src, y, 0.0)
+    # the region's unit of length: mean length of its scale segments
+    a, b = plan.scale_m[:, 0], plan.scale_m[:, 1]
+    scale = np.hypot(x[:, b] - x[:, a], y[:, b] - y[:, a]).mean(axis=1)   # (n,)
+    # 2. alignment: rotate about the root (which becomes the origin)
+    cos, sin, aligned = _rotation(x, y, vis_src, plan)
+    x = x - x[:, plan.root_m, None]
+    y = y - y[:, plan.root_m, None]
+    x, y = cos[:, None] * x - sin[:, None] * y, sin[:, None] * x + cos[:, None] * y
+    # 1b. entries: real points, halfway points, offsets (aligned frame, scale units)
+    px = x @ plan.build + scale[:, None] * plan.shift[0]
+    py = y @ plan.build + scale[:, None] * plan.shift[1]
+    visible = ((~vis_src).astype(np.float32) @ plan.dep.T) == 0  # all sources visible
+    # 3. off-diagonal orientations of the pairs i < j (a = row i, b = column j)
+    val = _orientation((px @ plan.pairs).astype(np.float32),
+                       (py @ plan.pairs).astype(np.float32))
+    # 5. pairs with an occluded entry → 0
+    val *= visible[:, plan.pair_i] & visible[:, plan.pair_j]
+    # 4. diagonal: distance of each entry from the root (the origin)
+    frame_ok = (vis_src[:, plan.required].all(axis=1) & (scale > 0)
+                & (aligned | (plan.align_m is None)))
+    dist = np.hypot(px, py)
+    if diagonal == "scaled":
+        good = frame_ok[:, None] & visible
+        dist = np.divide(dist, scale[:, None], out=np.zeros_like(dist), where=good)
+    else:
+        dist = np.where(visible & vis_src[:, plan.root_m, None], dist, 0.0)
+    # assemble the symmetric matrix: one gather from [pairs, diagonal]
+    full = np.concatenate((val, dist.astype(np.float32)), axis=1)
+    matrix = np.take(full, plan.layout, axis=1).reshape(n, k_entries, k_entries)
+    missing = (~vis_src[:, plan.inputs]).sum(axis=1) / int(plan.inputs.sum())
+    return matrix, visible, missing, aligned, frame_ok
+
+
+def ensrm(points: np.ndarray, region: Region, *, threshold: float = OCCLUSION_THRESHOLD,
+          diagonal: Diagonal = "scaled") -> RegionDescriptor:
+    """eNSRM of ``region`` for each frame of ``points`` ((F, 70, 3) or (70, 3), pixels).
+
+    ``diagonal="scaled"`` divides the root distances by the region's face scale (mean
+    length of ``region.scale``), so the whole matrix is invariant to translation, rotation
+    (aligned regions) and uniform scale, as the paper's normalised inputs intend but
+    without their aspect-ratio skew; frames whose scale points are occluded get a zero
+    diagonal. ``"raw"`` keeps pixels (the diagonal then carries the face's image size).
+    """
+    if diagonal not in ("scaled", "raw"):
+        raise InputError(f"diagonal must be 'scaled' or 'raw', got {diagonal!r}")
+    if not np.isfinite(threshold):
+        raise InputError(f"threshold must be finite, got {threshold!r}")
+    p, single = _as_frames(points)
+    plan = _plan(region)
+    parts = [_block(p[i:i + _CHUNK], plan, float(threshold), diagonal)
+             for i in range(0, max(p.shape[0], 1), _CHUNK)]
+    matrix, visible, missing, aligned, frame_ok = (
+        np.concatenate(a) for a in zip(*parts, strict=True))
+    if single:
+        matrix, visible, missing, aligned, frame_ok = (
+            a[0] for a in (matrix, visible, missing, aligned, frame_ok))
+    return RegionDescriptor(region, matrix, visible, missing, aligned, frame_ok)
+
+
+def ensrm_mirrored(points: np.ndarray, region: Region, image_width: float = 0.0, *,
+                   threshold: float = OCCLUSION_THRESHOLD,
+                   diagonal: Diagonal = "scaled") -> RegionDescriptor:
+    """eNSRM of ``region`` on the mirrored face (x → width − x, left/right swapped).
+
+    The descriptor is translation invariant, so ``image_width`` does not change the result;
+    it is accepted so the mirrored points match the mirror image exactly.
+    """
+    p, _ = _as_frames(points)  # validate before mirroring
+    mirrored = lm.mirror_points(p, image_width)
+    if np.ndim(points) == 2:
+        mirrored = mirrored[0]
+    return ensrm(mirrored, region, threshold=threshold, diagonal=diagonal)
+
+
+def ensrm_left_eye(points: np.ndarray, image_width: float = 0.0, *,
+                   threshold: float = OCCLUSION_THRESHOLD,
+                   diagonal: Diagonal = "scaled") -> RegionDescriptor:
+    """Left-eye descriptor: the right-eye region read on the mirrored face (paper)."""
+    return ensrm_mirrored(points, REYE, image_width, threshold=threshold, diagonal=diagonal)
+
+
+def missing_fraction(points: np.ndarray, region: Region, *,
+                     threshold: float = OCCLUSION_THRESHOLD) -> np.ndarray:
+    """Share of ``region.inputs`` occluded per frame, without building the matrix."""
+    p, single = _as_frames(points)
+    idx = np.array(sorted(region.inputs), dtype=np.intp)
+    sub = p[:, idx]
+    vis = (sub[..., 2] >= threshold) & np.isfinite(sub[..., :2]).all(axis=-1)
+    frac = (~vis).sum(axis=1) / idx.size
+    return frac[0] if single else frac
+
+
+__all__ = [
+    "MAX_MISSING",
+    "OCCLUSION_THRESHOLD",
+    "Diagonal",
+    "RegionDescriptor",
+    "ensrm",
+    "ensrm_left_eye",
+    "ensrm_mirrored",
+    "flatten",
+    "missing_fraction",
+]
