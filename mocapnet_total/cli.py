@@ -97,8 +97,175 @@ def _add_evaluate(p: argparse.ArgumentParser) -> Handler:
     return _evaluate
 
 
+def _train(args: argparse.Namespace) -> int:
+    import os
+    from pathlib import Path
+
+    try:
+        import torch
+    except ImportError:
+        raise MocapnetError("training needs the 'train' extra: pip install "
+                            "'mocapnet-total[train]'") from None
+    from mocapnet_total.face.tasks import TrainConfig
+    from mocapnet_total.face.training import train
+
+    torch.set_num_threads(args.threads or os.cpu_count() or 1)
+    out = Path(args.out)
+    regions = ["reye", "mouth", "head"] if args.region == "all" else [args.region]
+    for region in regions:
+        config = TrainConfig(samples=args.samples, seed=args.seed, epochs=args.epochs,
+                             max_minutes=args.max_minutes)
+        card = train(region, config, out_dir=out, progress=not args.quiet)
+        width = max(len(c) for c in card["r2"])
+        print(f"{region}: {card['samples']} training rows, {card['train_seconds']:.0f} s, "
+              f"held-out R² (noise {card['held_out']['noise_fraction_of_d_outer']:.1%} "
+              f"of d_outer, unseen identities):")
+        for c, v in card["r2"].items():
+            print(f"  {c:<{width}}  R² {v:6.3f}   MAE {card['mae_degrees'][c]:6.2f}°")
+        print(f"wrote {out / (region + '.onnx')} and {out / (region + '.json')}")
+    return EXIT_OK
+
+
+def _add_train(p: argparse.ArgumentParser) -> Handler:
+    from mocapnet_total.face.tasks import TrainConfig
+
+    d = TrainConfig()
+    p.add_argument("--region", choices=["reye", "mouth", "head", "all"], required=True)
+    p.add_argument("--samples", type=int, default=d.samples,
+                   help=f"synthetic samples (default {d.samples}; the eye reads both eyes)")
+    p.add_argument("--out", default="models", metavar="DIR",
+                   help="where <region>.onnx and <region>.json go (default ./models)")
+    p.add_argument("--seed", type=int, default=d.seed)
+    p.add_argument("--epochs", type=int, default=d.epochs)
+    p.add_argument("--max-minutes", type=float, default=d.max_minutes,
+                   help="stop a region's training after this long")
+    p.add_argument("--threads", type=int, default=0, help="torch CPU threads (default all)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    return _train
+
+
+def _add_merge(p: argparse.ArgumentParser) -> Handler:
+    from mocapnet_total.body_bridge.merge import add_merge
+
+    return add_merge(p)
+
+
+DEMO_SAMPLE = "WolfgangLanger_Pexels.jsonl.gz"
+
+
+def _face_capture(args: argparse.Namespace):
+    from mocapnet_total.face.capture import FaceCapture
+    from mocapnet_total.smoothing import OneEuroConfig
+
+    return FaceCapture(args.models, policy=args.policy, eyes_together=args.eyes_together,
+                       smoothing=OneEuroConfig() if args.smooth else None)
+
+
+def _run_capture(source_path: str, outputs, args: argparse.Namespace) -> int:
+    from mocapnet_total import compositor
+    from mocapnet_total.camera import parse_camera
+    from mocapnet_total.sources.frames import open_source
+
+    parts = tuple(p.strip() for p in args.parts.split(",") if p.strip())
+    compositor.check_outputs(outputs, [source_path])
+    source = open_source(source_path, getattr(args, "image_size", None))
+    camera = parse_camera(args.camera) if args.camera else None
+    summary = compositor.capture(source, outputs, parts, _face_capture(args), camera,
+                                 progress=not args.quiet)
+    print(f"mocapnet-total: {summary.line()}")
+    return EXIT_OK
+
+
+def _capture_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--parts", default="body,hands,face",
+                   help="what the BVH carries: any of body,hands,face (default all)")
+    p.add_argument("--camera", metavar="fx,fy,cx,cy",
+                   help="intrinsics in pixels (default: f = larger image side, centred)")
+    p.add_argument("--policy", choices=["hold", "neutral"], default="hold",
+                   help="a face region that cannot run keeps its last value (hold) or "
+                        "goes to 0 (neutral)")
+    p.add_argument("--eyes-together", action="store_true",
+                   help="fill an occluded eye from the visible one")
+    p.add_argument("--smooth", action="store_true", help="One Euro filter over time")
+    p.add_argument("--models", metavar="DIR",
+                   help="face models from 'mocapnet-total train' (default: the shipped ones)")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+
+
+def _capture(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from mocapnet_total.compositor import Outputs
+
+    def path(v: str | None) -> Path | None:
+        return Path(v) if v else None
+
+    outputs = Outputs(path(args.bvh), path(args.csv), path(args.jsonl), path(args.landmarks),
+                      path(args.rrd), args.force)
+    if not outputs.paths():
+        raise MocapnetError("nothing to write: give at least one of --bvh, --csv, --jsonl, "
+                            "--landmarks, --rrd")
+    return _run_capture(args.input, outputs, args)
+
+
+def _add_capture(p: argparse.ArgumentParser) -> Handler:
+    p.add_argument("input", help="video, image, image folder, webcam index, or landmarks "
+                                 "(.jsonl[.gz] from --landmarks, MocapNET .csv, .pts, an "
+                                 "OpenPose JSON folder)")
+    p.add_argument("--bvh", metavar="OUT", help="BVH on the MocapNET armature")
+    p.add_argument("--csv", metavar="OUT", help="face channels per frame, CSV")
+    p.add_argument("--jsonl", metavar="OUT", help="face channels, head pose, gaze, regions")
+    p.add_argument("--landmarks", metavar="OUT",
+                   help="the 2D landmarks (.jsonl[.gz]), to rerun without the detector")
+    p.add_argument("--rrd", metavar="OUT", help="Rerun recording")
+    p.add_argument("--image-size", type=_size, metavar="WxH",
+                   help="image size for landmark files that do not carry one")
+    _capture_options(p)
+    return _capture
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from importlib import resources
+    from pathlib import Path
+
+    from mocapnet_total.compositor import Outputs
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    sample = resources.files("mocapnet_total.samples").joinpath("landmarks", DEMO_SAMPLE)
+    outputs = Outputs(out / "demo.bvh", out / "demo.csv", out / "demo.jsonl",
+                      rrd=out / "demo.rrd", force=True)
+    print(f"mocapnet-total demo: {DEMO_SAMPLE} (MediaPipe landmarks of a real video, "
+          "see samples/README.md)")
+    code = _run_capture(str(sample), outputs, args)
+    for p in outputs.paths():
+        print(f"  wrote {p}")
+    print(f"Open it: mocapnet-total view {out / 'demo.rrd'}  (the Rerun viewer); "
+          "demo.bvh imports into Blender (File > Import > Motion Capture (.bvh)).")
+    return code
+
+
+def _add_demo(p: argparse.ArgumentParser) -> Handler:
+    p.add_argument("--out", default="mocapnet-demo", metavar="DIR",
+                   help="folder for demo.bvh, demo.csv, demo.jsonl (default ./mocapnet-demo)")
+    _capture_options(p)
+    return _demo
+
+
+def _add_view(p: argparse.ArgumentParser) -> Handler:
+    from mocapnet_total.viz.view import add_view
+
+    return add_view(p)
+
+
 BUILT: dict[str, Callable[[argparse.ArgumentParser], Handler]] = {
+    "capture": _add_capture,
+    "demo": _add_demo,
     "evaluate": _add_evaluate,
+    "merge": _add_merge,
+    "train": _add_train,
+    "view": _add_view,
 }
 
 

@@ -87,7 +87,7 @@ def mirror_points(points: np.ndarray, image_width: float) -> np.ndarray:
     read the left eye.
     """
     points = np.asarray(points, dtype=float)
-    out = points[..., MIRROR, :].copy()
+    out = np.take(points, MIRROR, axis=-2)  # a fresh array (faster than fancy indexing)
     out[..., 0] = image_width - out[..., 0]
     return out
 

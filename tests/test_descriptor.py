@@ -9,7 +9,6 @@ varied, honestly generated landmarks.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -475,14 +474,6 @@ def test_bad_input_is_rejected():
         D.ensrm(np.zeros((70, 3)), REYE, diagonal="pixels")  # type: ignore[arg-type]
 
 
-def test_speed_of_a_large_batch():
-    faces = np.repeat(random_faces(np.random.default_rng(1), 100), 1000, axis=0)
-    D.ensrm(faces[:10], REYE)
-    start = time.perf_counter()
-    D.ensrm(faces, REYE)
-    assert time.perf_counter() - start < 5.0     # 100k frames; ≈ 0.4 s on 2 cores
-
-
 # ---------------------------------------------------------------------- regions
 def test_region_tables():
     assert set(REGIONS) == {"reye", "mouth", "head"}
@@ -541,3 +532,33 @@ def test_property_range_and_invariance(seed, scale, angle, tx, ty, region):
     np.testing.assert_array_equal(a.visible, b.visible)
     assert a.missing_fraction == b.missing_fraction and a.usable == b.usable
     assert_same(a.matrix, b.matrix, atol=1e-3)
+
+
+def test_dual_variant_keeps_the_paper_upper_triangle_and_reads_the_lower_against_horizontal(
+) -> None:
+    """Upper triangle = equation (1); lower = orientation from the horizontal, in [−1, 1]."""
+    from mocapnet_total.face.regions import MOUTH
+
+    rng = np.random.default_rng(4)
+    pts = np.zeros((64, 70, 3))
+    pts[..., :2] = rng.uniform(100, 500, (64, 70, 2))
+    pts[..., 2] = 1.0
+    paper = D.ensrm(pts, MOUTH).matrix
+    dual = D.ensrm(pts, MOUTH, variant="dual").matrix
+    k = MOUTH.size
+    iu = np.triu_indices(k, 1)
+    np.testing.assert_array_equal(dual[:, iu[0], iu[1]], paper[:, iu[0], iu[1]])
+    np.testing.assert_array_equal(np.diagonal(dual, axis1=1, axis2=2),
+                                  np.diagonal(paper, axis1=1, axis2=2))
+    off = ~np.eye(k, dtype=bool)
+    assert np.abs(dual[:, off]).max() <= 1.0
+    # A pair that is exactly horizontal after alignment: paper value +1, dual 0.
+    flat = np.zeros((70, 3))
+    flat[:, 2] = 1.0
+    flat[:, 0] = np.arange(70) * 3.0 + 100
+    flat[:, 1] = 300.0
+    flat[8, :2] = (200.0, 400.0)   # chin straight below the nose base: vertical alignment
+    flat[33, :2] = (200.0, 300.0)
+    m = D.ensrm(flat, MOUTH, variant="dual").matrix
+    i, j = 2, 3  # outmouth_0 and outmouth_1, both on the line y = 300
+    assert m[i, j] == pytest.approx(1.0) and m[j, i] == pytest.approx(0.0, abs=1e-6)

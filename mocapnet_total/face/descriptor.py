@@ -52,6 +52,14 @@ MAX_MISSING = 0.15
 """Paper: an ensemble with more than 15 % missing input is not executed."""
 
 Diagonal = Literal["scaled", "raw"]
+Variant = Literal["paper", "dual"]
+"""``"paper"``: equation (1), a symmetric matrix. ``"dual"``: the upper triangle as the
+paper, the lower triangle the same pair's orientation against the horizontal,
+(2/π)·atan(−ab_y / ab_x). Equation (1) wraps from +1 to −1 where a pair is horizontal —
+and aligning the eye horizontally puts the most telling pairs (pupil to eye corners, lid
+to lid) right there, so pixel noise flips their sign; the horizontal reading is smooth
+exactly there (and wraps where the paper's is smooth). Same K×K size, same [−1, 1] range,
+no redundant half; which one the networks use is recorded in each model card."""
 
 _CHUNK = 8192  # frames per block: keeps the (frames, pairs) temporaries in cache
 
@@ -117,6 +125,7 @@ class _Plan:
     pair_j: np.ndarray
     pairs: np.ndarray        # (K, P): column q gives p_j − p_i for pair q (b − a, a=i, b=j)
     layout: np.ndarray       # (K·K,) where entry (i, j) comes from in [pairs..., diagonal...]
+    layout_dual: np.ndarray  # (K·K,) the same over [pairs..., diagonal..., dual pairs...]
     root_m: int
     align_m: tuple[int, int] | None
     align_dir: np.ndarray
@@ -151,6 +160,8 @@ def _plan(region: Region) -> _Plan:
     layout = np.empty((k_entries, k_entries), dtype=np.intp)
     layout[pi, pj] = layout[pj, pi] = np.arange(pi.size)
     layout[np.diag_indices(k_entries)] = pi.size + np.arange(k_entries)
+    layout_dual = layout.copy()
+    layout_dual[pj, pi] = pi.size + k_entries + np.arange(pi.size)
     al = region.alignment
     direction = (np.zeros(2) if al is None else
                  np.asarray(al.direction, dtype=np.float64) / np.hypot(*al.direction))
@@ -165,6 +176,7 @@ def _plan(region: Region) -> _Plan:
         pair_j=pj,
         pairs=eye[:, pj] - eye[:, pi],
         layout=layout.ravel(),
+        layout_dual=layout_dual.ravel(),
         root_m=pos[region.root],
         align_m=None if al is None else (pos[al.origin], pos[al.target]),
         align_dir=direction,
@@ -220,8 +232,8 @@ def _orientation(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
     return theta
 
 
-def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal
-           ) -> tuple[np.ndarray, ...]:
+def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal,
+           variant: Variant = "paper") -> tuple[np.ndarray, ...]:
     """eNSRM of one block of frames ``(n, 70, 3)``."""
     n = p.shape[0]
     k_entries = plan.dep.shape[0]
@@ -243,10 +255,17 @@ def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal
     py = y @ plan.build + scale[:, None] * plan.shift[1]
     visible = ((~vis_src).astype(np.float32) @ plan.dep.T) == 0  # all sources visible
     # 3. off-diagonal orientations of the pairs i < j (a = row i, b = column j)
-    val = _orientation((px @ plan.pairs).astype(np.float32),
-                       (py @ plan.pairs).astype(np.float32))
+    pdx = (px @ plan.pairs).astype(np.float32)
+    pdy = (py @ plan.pairs).astype(np.float32)
+    # "dual": the pair turned by 90° (dx, dy) → (dy, −dx), read before _orientation
+    # overwrites its arguments
+    dual = _orientation(pdy.copy(), -pdx) if variant == "dual" else None
+    val = _orientation(pdx, pdy)
     # 5. pairs with an occluded entry → 0
-    val *= visible[:, plan.pair_i] & visible[:, plan.pair_j]
+    both = visible[:, plan.pair_i] & visible[:, plan.pair_j]
+    val *= both
+    if dual is not None:
+        dual *= both
     # 4. diagonal: distance of each entry from the root (the origin)
     frame_ok = (vis_src[:, plan.required].all(axis=1) & (scale > 0)
                 & (aligned | (plan.align_m is None)))
@@ -257,14 +276,16 @@ def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal
     else:
         dist = np.where(visible & vis_src[:, plan.root_m, None], dist, 0.0)
     # assemble the symmetric matrix: one gather from [pairs, diagonal]
-    full = np.concatenate((val, dist.astype(np.float32)), axis=1)
-    matrix = np.take(full, plan.layout, axis=1).reshape(n, k_entries, k_entries)
+    parts = (val, dist.astype(np.float32)) + (() if dual is None else (dual,))
+    full = np.concatenate(parts, axis=1)
+    layout = plan.layout if dual is None else plan.layout_dual
+    matrix = np.take(full, layout, axis=1).reshape(n, k_entries, k_entries)
     missing = (~vis_src[:, plan.inputs]).sum(axis=1) / int(plan.inputs.sum())
     return matrix, visible, missing, aligned, frame_ok
 
 
 def ensrm(points: np.ndarray, region: Region, *, threshold: float = OCCLUSION_THRESHOLD,
-          diagonal: Diagonal = "scaled") -> RegionDescriptor:
+          diagonal: Diagonal = "scaled", variant: Variant = "paper") -> RegionDescriptor:
     """eNSRM of ``region`` for each frame of ``points`` ((F, 70, 3) or (70, 3), pixels).
 
     ``diagonal="scaled"`` divides the root distances by the region's face scale (mean
@@ -275,11 +296,13 @@ def ensrm(points: np.ndarray, region: Region, *, threshold: float = OCCLUSION_TH
     """
     if diagonal not in ("scaled", "raw"):
         raise InputError(f"diagonal must be 'scaled' or 'raw', got {diagonal!r}")
+    if variant not in ("paper", "dual"):
+        raise InputError(f"variant must be 'paper' or 'dual', got {variant!r}")
     if not np.isfinite(threshold):
         raise InputError(f"threshold must be finite, got {threshold!r}")
     p, single = _as_frames(points)
     plan = _plan(region)
-    parts = [_block(p[i:i + _CHUNK], plan, float(threshold), diagonal)
+    parts = [_block(p[i:i + _CHUNK], plan, float(threshold), diagonal, variant)
              for i in range(0, max(p.shape[0], 1), _CHUNK)]
     matrix, visible, missing, aligned, frame_ok = (
         np.concatenate(a) for a in zip(*parts, strict=True))
@@ -290,8 +313,8 @@ def ensrm(points: np.ndarray, region: Region, *, threshold: float = OCCLUSION_TH
 
 
 def ensrm_mirrored(points: np.ndarray, region: Region, image_width: float = 0.0, *,
-                   threshold: float = OCCLUSION_THRESHOLD,
-                   diagonal: Diagonal = "scaled") -> RegionDescriptor:
+                   threshold: float = OCCLUSION_THRESHOLD, diagonal: Diagonal = "scaled",
+                   variant: Variant = "paper") -> RegionDescriptor:
     """eNSRM of ``region`` on the mirrored face (x → width − x, left/right swapped).
 
     The descriptor is translation invariant, so ``image_width`` does not change the result;
@@ -301,14 +324,15 @@ def ensrm_mirrored(points: np.ndarray, region: Region, image_width: float = 0.0,
     mirrored = lm.mirror_points(p, image_width)
     if np.ndim(points) == 2:
         mirrored = mirrored[0]
-    return ensrm(mirrored, region, threshold=threshold, diagonal=diagonal)
+    return ensrm(mirrored, region, threshold=threshold, diagonal=diagonal, variant=variant)
 
 
 def ensrm_left_eye(points: np.ndarray, image_width: float = 0.0, *,
-                   threshold: float = OCCLUSION_THRESHOLD,
-                   diagonal: Diagonal = "scaled") -> RegionDescriptor:
+                   threshold: float = OCCLUSION_THRESHOLD, diagonal: Diagonal = "scaled",
+                   variant: Variant = "paper") -> RegionDescriptor:
     """Left-eye descriptor: the right-eye region read on the mirrored face (paper)."""
-    return ensrm_mirrored(points, REYE, image_width, threshold=threshold, diagonal=diagonal)
+    return ensrm_mirrored(points, REYE, image_width, threshold=threshold, diagonal=diagonal,
+                          variant=variant)
 
 
 def missing_fraction(points: np.ndarray, region: Region, *,
@@ -327,6 +351,7 @@ __all__ = [
     "OCCLUSION_THRESHOLD",
     "Diagonal",
     "RegionDescriptor",
+    "Variant",
     "ensrm",
     "ensrm_left_eye",
     "ensrm_mirrored",

@@ -1,0 +1,301 @@
+"""Put the face on a body: replace a body BVH's neck-up channels with face output.
+
+MocapNET's body capture and this project's face capture write the same armature, but the
+face is estimated as if the body stood still: a face-only file holds the head's
+orientation in neck1's rotation with hip, abdomen, chest and neck at zero. Copying those
+angles onto a moving body would add the body's own neck and torso rotation on top, so by
+default (``head_mode="world"``) neck1 is re-expressed under the body's neck:
+
+    R_neck1_local = R_neck_world(body)ᵀ · R_neck1_world(face)
+
+which makes the head's world orientation in the merged file the face's estimate.
+``head_mode="local"`` copies neck1's angles unchanged instead. Every channel that is not
+replaced stays bit-identical, and the body keeps its own root (a face file's hip
+position is never copied).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import warnings
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mocapnet_total import bvh
+from mocapnet_total.armature import (
+    ROTATION_CHANNELS,
+    Armature,
+    default_armature,
+    euler_to_matrix,
+    matrix_to_euler,
+    rotation_order,
+)
+from mocapnet_total.bvh import Motion
+from mocapnet_total.errors import InputError
+from mocapnet_total.face.channels import NAMES as FACE_NAMES
+from mocapnet_total.sinks import SUFFIXES, ChannelTable, read_channels
+
+__all__ = [
+    "HEAD_MODES",
+    "MergeWarning",
+    "add_merge",
+    "merge_face_into_body",
+    "neck_up_channels",
+    "neck_up_joints",
+]
+
+HEAD_MODES = ("world", "local")
+NECK = "neck1"  # the joint whose rotation carries the face's head pose
+HEAD = "head"
+_FRAME_TIME_RTOL = 1e-4
+
+
+class MergeWarning(UserWarning):
+    """The face and body do not line up exactly (frame count or frame time)."""
+
+
+def neck_up_joints(armature: Armature) -> list[str]:
+    """``neck1``, ``head`` and every joint under ``head``, in file order (those present)."""
+    keep = {NECK, HEAD}
+    out = []
+    for j in armature.joints:
+        if j.name in keep or j.parent in keep - {NECK}:
+            keep.add(j.name)
+            out.append(j.name)
+    return out
+
+
+def neck_up_channels(armature: Armature) -> list[str]:
+    """Channel names of :func:`neck_up_joints`, in column order."""
+    joints = set(neck_up_joints(armature))
+    return [f"{j.name}_{c}" for j in armature.joints if j.name in joints for c in j.channels]
+
+
+def _joint_of(channel: str) -> str:
+    return channel.rsplit("_", 1)[0]
+
+
+def _rotation_cols(armature: Armature, joint: str) -> list[int]:
+    return [armature.channel_index(f"{joint}_{c}")
+            for c in armature.channels[armature.joint_index(joint)] if c in ROTATION_CHANNELS]
+
+
+def _check_body(body: Motion, where: str | None) -> None:
+    names = set(body.armature.joint_names)
+    missing = [j for j in (NECK, HEAD) if j not in names]
+    if missing:
+        raise InputError(f"body BVH lacks the face joints {', '.join(missing)}", where)
+    order = rotation_order(body.armature.channels[body.armature.joint_index(NECK)])
+    if len(order) != 3:
+        raise InputError(f"body joint {NECK} has rotation channels {order or 'none'!r}; "
+                         "the head pose needs all three", where)
+
+
+def _face_columns(body: Motion, face: ChannelTable | Motion, face_channels: Sequence[str] | None,
+                  body_name: str | None, face_name: str | None
+                  ) -> tuple[list[str], NDArray[np.float64]]:
+    """The neck-up channel names the face provides and their values (F_face, K)."""
+    body_names = set(body.channel_names)
+    body_neck_up = set(neck_up_joints(body.armature))
+    if isinstance(face, Motion):
+        offered = neck_up_channels(face.armature)
+        if not offered:
+            raise InputError(f"face BVH has no {NECK} or {HEAD} joint", face_name)
+    else:
+        unknown = [n for n in face.names if n not in FACE_NAMES and n not in body_names]
+        if unknown:
+            raise InputError(f"unknown channel names {', '.join(unknown)} (neither face "
+                             "channels nor channels of the body BVH)", face_name)
+        # a face channel the body lacks is kept here so that the check below names it
+        offered = [n for n in face.names if _joint_of(n) != "hip"
+                   and (_joint_of(n) in body_neck_up or n not in body_names)]
+        ignored = [n for n in face.names if n not in offered and _joint_of(n) != "hip"]
+        if ignored:
+            warnings.warn(f"{face_name or 'face'}: ignoring channels that are not neck-up: "
+                          f"{', '.join(ignored)}", MergeWarning, stacklevel=3)
+    lacking = [n for n in offered if n not in body_names]
+    if lacking:
+        joints = list(dict.fromkeys(_joint_of(n) for n in lacking))
+        raise InputError(f"body BVH lacks the face joints {', '.join(joints[:8])}"
+                         f"{' …' if len(joints) > 8 else ''}", body_name)
+    if face_channels is not None:
+        wanted = list(dict.fromkeys(face_channels))
+        absent = [n for n in wanted if n not in offered]
+        if absent:
+            raise InputError(f"face does not provide neck-up channels {', '.join(absent)}",
+                             face_name)
+        offered = wanted
+    if isinstance(face, Motion):
+        return offered, face.frames[:, [face.column(n) for n in offered]]
+    return offered, face.values[:, [face.column(n) for n in offered]]
+
+
+def _face_neck_world(face: ChannelTable | Motion, n: int) -> NDArray[np.float64]:
+    """World rotation (n, 3, 3) of the face's neck1: by FK for a BVH, from its angles for a
+    channel table (whose body is unrotated by definition)."""
+    if isinstance(face, Motion):
+        _, rot = face.armature.forward_kinematics(face.frames[:n], return_rotations=True)
+        return rot[:, face.armature.joint_index(NECK)]
+    ref = default_armature()
+    channels = [c for c in ref.channels[ref.joint_index(NECK)] if c in ROTATION_CHANNELS]
+    angles = np.zeros((n, len(channels)))
+    for k, c in enumerate(channels):
+        if f"{NECK}_{c}" in face.names:
+            angles[:, k] = face.channel(f"{NECK}_{c}")[:n]
+    return euler_to_matrix(angles, rotation_order(channels))
+
+
+def _relative_to_parent(armature: Armature, frames: NDArray[np.float64], joint: str,
+                        world: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Local Euler angles of ``joint`` (its channel order) that give it ``world`` rotation."""
+    parent = armature.parent_of(joint)
+    if parent is None:
+        local = world
+    else:
+        _, rot = armature.forward_kinematics(frames, return_rotations=True)
+        local = np.einsum("nji,njk->nik", rot[:, armature.joint_index(parent)], world)
+    order = rotation_order(armature.channels[armature.joint_index(joint)])
+    return matrix_to_euler(local, order)
+
+
+def _check_frames(body: Motion, face: ChannelTable | Motion, face_name: str | None) -> int:
+    """Frames to merge; warns where the counts or frame times differ."""
+    nb, nf = body.n_frames, face.n_frames
+    label = face_name or "face"
+    if nf < nb:
+        warnings.warn(f"{label} has {nf} frames, the body {nb}: frames {nf}–{nb - 1} keep "
+                      "the body's own neck-up channels", MergeWarning, stacklevel=3)
+    elif nf > nb:
+        warnings.warn(f"{label} has {nf} frames, the body {nb}: the last {nf - nb} face "
+                      "frames are ignored", MergeWarning, stacklevel=3)
+    ft = face.frame_time if isinstance(face, Motion) else face.seconds_per_frame()
+    if ft is not None and not math.isclose(ft, body.frame_time, rel_tol=_FRAME_TIME_RTOL,
+                                           abs_tol=1e-9):
+        warnings.warn(f"{label} has frame time {ft:g} s, the body {body.frame_time:g} s; "
+                      "frames are matched by index", MergeWarning, stacklevel=3)
+    return min(nb, nf)
+
+
+def _merge(body: Motion, face: ChannelTable | Motion, face_channels: Sequence[str] | None,
+           head_mode: str, body_name: str | None, face_name: str | None
+           ) -> tuple[Motion, list[str], int]:
+    """The merged motion, the channels replaced and on how many frames."""
+    if head_mode not in HEAD_MODES:
+        raise InputError(f"head mode must be one of {', '.join(HEAD_MODES)}, got {head_mode!r}")
+    _check_body(body, body_name)
+    names, values = _face_columns(body, face, face_channels, body_name, face_name)
+    n = _check_frames(body, face, face_name)
+    arm = body.armature
+    out = body.frames.copy()
+    out[:n, [arm.channel_index(c) for c in names]] = values[:n]
+    replaced = list(names)
+    neck_cols = _rotation_cols(arm, NECK)
+    takes_head_pose = any(_joint_of(c) == NECK for c in names)
+    if takes_head_pose and not isinstance(face, Motion):
+        # A channel table's head bone sits at rest (the face-only armature): zero the
+        # body's head rotation the table does not give, as a face BVH would.
+        rest = [arm.channel_names[k] for k in _rotation_cols(arm, HEAD)
+                if arm.channel_names[k] not in names]
+        out[:n, [arm.channel_index(c) for c in rest]] = 0.0
+        replaced += rest
+    if takes_head_pose and head_mode == "world" and n:
+        world = _face_neck_world(face, n)
+        out[:n, neck_cols] = _relative_to_parent(arm, out[:n], NECK, world)
+        replaced += [arm.channel_names[k] for k in neck_cols if arm.channel_names[k]
+                     not in replaced]
+    return Motion(arm, out, body.frame_time), replaced, n
+
+
+def merge_face_into_body(body: Motion, face: ChannelTable | Motion,
+                         face_channels: Sequence[str] | None = None, *,
+                         head_mode: str = "world", body_name: str | None = None,
+                         face_name: str | None = None) -> Motion:
+    """``body`` with its neck-up channels replaced frame by frame (by index) by ``face``'s.
+
+    ``face`` is a face BVH (its neck1, head and under-head channels are taken) or a
+    channel table (its face channels; hip positions and other body channels are not
+    copied). ``face_channels`` restricts which of those are taken. Frames without face
+    data keep the body's values; count or frame-time mismatches give a
+    :class:`MergeWarning`. ``body_name``/``face_name`` label errors and warnings. Raises
+    InputError for a body without the face joints or a face with unknown channels.
+    """
+    return _merge(body, face, face_channels, head_mode, body_name, face_name)[0]
+
+
+# --------------------------------------------------------------------------------------
+# Command line
+# --------------------------------------------------------------------------------------
+
+def add_merge(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    """Add ``merge``'s arguments to ``parser``; returns the handler."""
+    parser.add_argument("--body", required=True, metavar="BODY.bvh",
+                        help="MocapNET body BVH (its root and body channels are kept)")
+    parser.add_argument("--face", required=True, metavar="FACE",
+                        help="face output: a BVH, or a channel file (.csv or .jsonl)")
+    parser.add_argument("--out", required=True, metavar="OUT.bvh", help="merged BVH to write")
+    parser.add_argument("--head-mode", choices=HEAD_MODES, default="world",
+                        help="world (default): the head keeps the face's world orientation "
+                             "on the moving body; local: copy neck1's angles unchanged")
+    parser.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    return _run_merge
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+    except OSError:
+        pass
+    return a.resolve() == b.resolve()
+
+
+def _check_out(out: Path, body: Path, face: Path, force: bool) -> None:
+    for flag, path in (("--body", body), ("--face", face)):
+        if _same_file(out, path):
+            raise InputError(f"--out would overwrite the {flag} input", out)
+    if out.suffix.lower() != ".bvh":
+        raise InputError("--out must be a .bvh file", out)
+    if out.is_dir():
+        raise InputError("--out is a directory", out)
+    if out.exists() and not force:
+        raise InputError("already exists; pass --force to overwrite it", out)
+
+
+def _load_face(path: Path) -> ChannelTable | Motion:
+    suffix = path.suffix.lower()
+    if suffix == ".bvh":
+        return bvh.load(path)
+    if suffix in SUFFIXES:
+        return read_channels(path)
+    raise InputError(f"unknown face file format {suffix or '(no suffix)'!r}: expected .bvh, "
+                     f"{', '.join(SUFFIXES)}", path)
+
+
+def _write_atomic(path: Path, motion: Motion) -> None:
+    """Write beside ``path`` and rename, so a failed write never leaves half a file there."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        bvh.save(tmp, motion)
+        os.replace(tmp, path)
+    except OSError as e:
+        raise InputError(f"cannot write: {e.strerror or e}", path) from e
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _run_merge(args: argparse.Namespace) -> int:
+    body_path, face_path, out = Path(args.body), Path(args.face), Path(args.out)
+    _check_out(out, body_path, face_path, args.force)
+    body = bvh.load(body_path)
+    face = _load_face(face_path)
+    merged, replaced, n = _merge(body, face, None, args.head_mode, str(body_path),
+                                 str(face_path))
+    _write_atomic(out, merged)
+    print(f"wrote {out}: {merged.n_frames} frames, {len(replaced)} neck-up channels from "
+          f"{face_path} on {n} frames (head: {args.head_mode})")
+    return 0

@@ -1,0 +1,156 @@
+"""The compositor: one loop from any frame source to every sink, frame by frame.
+
+Per frame, visibility decides what runs: the body (once a body solver is in; until then
+body channels stay at the rest pose), the hands, and the face regions (FaceCapture's
+own occlusion rule). The face then overwrites the neck-up channels where its regions
+ran, the hold / neutral policy elsewhere. Frames are never skipped or reordered: output
+frame N is input frame N, with its index and time. Sinks are written as frames come,
+so Ctrl-C or a crash keeps everything written so far.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Iterator
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from mocapnet_total.bvh import BvhWriter, default_armature
+from mocapnet_total.camera import Camera
+from mocapnet_total.errors import InputError
+from mocapnet_total.face.capture import FaceBatch, FaceCapture
+from mocapnet_total.sinks import channel_writer
+from mocapnet_total.sources.frames import Frame, FrameSource
+
+PARTS = ("body", "hands", "face")
+CHUNK = 32  # frames per FaceCapture call: one onnxruntime call per region per chunk
+
+
+@dataclass
+class Outputs:
+    """Where a capture writes; None leaves a sink out."""
+
+    bvh: Path | None = None
+    csv: Path | None = None
+    jsonl: Path | None = None
+    landmarks: Path | None = None
+    rrd: Path | None = None
+    force: bool = False
+
+    def paths(self) -> list[Path]:
+        return [p for p in (self.bvh, self.csv, self.jsonl, self.landmarks, self.rrd) if p]
+
+
+@dataclass
+class Summary:
+    frames: int = 0
+    face_frames: int = 0
+    seconds: float = 0.0
+    outputs: list[str] = field(default_factory=list)
+
+    @property
+    def fps(self) -> float:
+        return self.frames / self.seconds if self.seconds > 0 else 0.0
+
+    def line(self) -> str:
+        share = self.face_frames / self.frames if self.frames else 0.0
+        return (f"{self.frames} frames, face visible in {share:.0%}, {self.fps:.1f} frames/s "
+                f"mean")
+
+
+def check_outputs(outputs: Outputs, inputs: Iterable[str | Path] = ()) -> None:
+    """Never overwrite an input, nor an existing file without ``force``."""
+    paths = outputs.paths()
+    resolved = [p.resolve() for p in paths]
+    if len(set(resolved)) != len(resolved):
+        raise InputError("two outputs name the same file")
+    for src in inputs:
+        if Path(src).exists() and Path(src).resolve() in resolved:
+            raise InputError("an output would overwrite the input", src)
+    for p in paths:
+        if p.exists() and not outputs.force:
+            raise InputError("exists already; pass --force to overwrite it", p)
+        if not p.parent.exists():
+            raise InputError("folder does not exist", p.parent)
+
+
+def chunks(frames: Iterator[Frame], size: int) -> Iterator[list[Frame]]:
+    batch: list[Frame] = []
+    for f in frames:
+        batch.append(f)
+        if len(batch) == size:
+            yield batch
+            batch = []
+    if batch:
+        yield batch
+
+
+def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PARTS,
+            face_capture: FaceCapture | None = None, camera: Camera | None = None,
+            progress: bool = True, image_every: int = 1) -> Summary:
+    """Run every frame of ``source`` through the face (and, later, body) stages."""
+    unknown = set(parts) - set(PARTS)
+    if unknown:
+        raise InputError(f"unknown part(s) {', '.join(sorted(unknown))}; parts are "
+                         f"{', '.join(PARTS)}")
+    fc = face_capture or FaceCapture()
+    arm = default_armature()
+    face_cols = np.array([arm.channel_index(n) for n in fc.channel_names])
+    summary = Summary(outputs=[str(p) for p in outputs.paths()])
+    frame_time = 1.0 / source.fps if source.fps > 0 else 1.0 / 30.0
+    start = time.perf_counter()
+    with ExitStack() as stack:
+        bvh = stack.enter_context(BvhWriter(outputs.bvh, arm, frame_time)) \
+            if outputs.bvh else None
+        channel_sinks = [stack.enter_context(channel_writer(p, fc.channel_names, frame_time))
+                         for p in (outputs.csv, outputs.jsonl) if p and "face" in parts]
+        landmark_sink = None
+        if outputs.landmarks:
+            from mocapnet_total.sources import LandmarkWriter
+
+            landmark_sink = stack.enter_context(LandmarkWriter(
+                outputs.landmarks, image_size=source.image_size, fps=source.fps,
+                source=source.name, parts=("face478",)))
+        recorder = None
+        if outputs.rrd:
+            from mocapnet_total.viz.recorder import CaptureRecorder
+
+            recorder = CaptureRecorder(outputs.rrd, arm, image_every)
+            stack.callback(recorder.close)
+        bar = stack.enter_context(tqdm(total=source.count, unit="frame", desc=source.name,
+                                       disable=not progress, smoothing=0.1))
+        for batch in chunks(source.frames, CHUNK):
+            pts = np.stack([f.face for f in batch])
+            face = fc.process_batch(pts, source.image_size, camera, [f.t for f in batch])
+            rows = np.zeros((len(batch), arm.n_channels))
+            if "face" in parts:
+                rows[:, face_cols] = face.values
+            if bvh is not None:
+                bvh.write(rows)
+            for i, f in enumerate(batch):
+                for sink in channel_sinks:
+                    sink.write(f.index, f.t, face.values[i], **_extra(face, i))
+                if landmark_sink is not None:
+                    visible = f.face[:, 2].max() > 0
+                    landmark_sink.write(f.index, f.t, f.face if visible else None,
+                                        face478=f.face478)
+            if recorder is not None:
+                recorder(batch, rows, face)
+            summary.frames += len(batch)
+            summary.face_frames += int(sum(
+                any(face.regions[r][i] == "ok" for r in face.regions)
+                for i in range(len(batch))))
+            bar.update(len(batch))
+    summary.seconds = time.perf_counter() - start
+    return summary
+
+
+def _extra(face: FaceBatch, i: int) -> dict:
+    return {"head_rotation": np.round(face.head_rotation[i], 6).tolist(),
+            "head_translation": np.round(face.head_translation[i], 6).tolist(),
+            "gaze": {k: np.round(v[i], 6).tolist() for k, v in face.gaze.items()},
+            "regions": {k: str(v[i]) for k, v in face.regions.items()}}

@@ -1,0 +1,329 @@
+"""``FaceCapture``: head pose, gaze and expression from 70 2D face landmarks.
+
+The library entry point that body trackers and the CLI call. Per frame: occlusion per
+region (confidence < 0.4; a region with more than 15 % of its inputs missing is not run),
+one eNSRM descriptor per region, one onnxruntime call per region for the whole batch
+(the left eye runs the right-eye model on the mirrored face), then the hold / neutral
+policy for regions that did not run, optional "eyes move together", the head's
+translation by least squares, gaze vectors, and BVH channels for the default armature.
+
+Conventions: camera frame as OpenCV (x right, y down, z forward). Head frame: origin
+midway between the eyeballs; +x from the subject's right eye towards the left, +y from
+the eyes towards the chin, +z from the face into the head. An upright face looking into
+the camera has ``head_rotation`` = identity and gaze ≈ (0, 0, −1). Forward kinematics
+of ``channels`` on ``bvh.default_armature()``, with the camera at the BVH origin looking
+along −z (``camera.CAMERA_FROM_BVH``), gives the same head rotation, position and gaze.
+The default camera, when none is given: f = the image's larger side, centred.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, default_camera
+from mocapnet_total.errors import InputError
+from mocapnet_total.face import channels as ch
+from mocapnet_total.face.descriptor import MAX_MISSING, ensrm, ensrm_left_eye
+from mocapnet_total.face.ensemble import RegionModel, load_region
+from mocapnet_total.face.head_pose import head_rotation_from_neck1, hip_position, solve_translation
+from mocapnet_total.face.rig import eye_directions, load_rig, pose_points
+from mocapnet_total.face.tasks import TASKS, left_eye_channels, mirror_signs
+from mocapnet_total.landmarks import N_FACE, N_IBUG
+from mocapnet_total.smoothing import OneEuro, OneEuroConfig
+
+REGION_NAMES = ("head", "reye", "leye", "mouth")
+Policy = Literal["hold", "neutral"]
+DEFAULT_TRANSLATION = np.array([0.0, 0.0, 0.6])  # metres: where a never-seen head is put
+_GAZE = {"eye.r_Xrotation", "eye.r_Yrotation", "eye.l_Xrotation", "eye.l_Yrotation"}
+
+
+@dataclass
+class FaceResult:
+    """One frame. ``regions[name]`` is "ok", "held" (previous value kept) or "neutral"."""
+
+    channels: dict[str, float]
+    head_rotation: np.ndarray  # (3, 3) head frame → camera frame
+    head_translation: np.ndarray  # (3,) metres, camera frame
+    gaze: dict[str, np.ndarray]  # "right", "left": (3,) unit vectors, camera frame
+    regions: dict[str, str]
+
+
+@dataclass
+class FaceBatch:
+    """Many frames: the fields of :class:`FaceResult` as arrays over frames."""
+
+    channel_names: tuple[str, ...]
+    values: np.ndarray  # (N, C) in the order of channel_names
+    head_rotation: np.ndarray  # (N, 3, 3)
+    head_translation: np.ndarray  # (N, 3)
+    gaze: dict[str, np.ndarray]  # "right", "left": (N, 3)
+    regions: dict[str, np.ndarray]  # name → (N,) of "ok" / "held" / "neutral"
+    descriptors: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    """What each region's network received, (N, K, K) (zeros where it did not run)."""
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    @property
+    def channels(self) -> dict[str, np.ndarray]:
+        return {n: self.values[:, i] for i, n in enumerate(self.channel_names)}
+
+    def frame(self, i: int) -> FaceResult:
+        return FaceResult({n: float(v) for n, v in zip(self.channel_names, self.values[i],
+                                                        strict=True)},
+                          self.head_rotation[i].copy(), self.head_translation[i].copy(),
+                          {k: v[i].copy() for k, v in self.gaze.items()},
+                          {k: str(v[i]) for k, v in self.regions.items()})
+
+
+class FaceCapture:
+    """Runs the shipped face ensembles (onnxruntime only) on frames of 70 landmarks.
+
+    ``policy``: what a region that cannot run gets — "hold" keeps its last value from
+    an earlier frame (video), "neutral" sets its channels to 0. ``eyes_together`` fills
+    an occluded eye from the visible one (gaze copied, lids and brows mirrored).
+    ``smoothing`` (a One Euro config) filters channels over time; off by default.
+    State (held values, filter) carries from call to call; ``reset()`` clears it.
+    """
+
+    def __init__(self, models_dir: str | None = None, threshold: float = 0.4,
+                 max_missing: float = MAX_MISSING, policy: Policy = "hold",
+                 eyes_together: bool = False, smoothing: OneEuroConfig | None = None,
+                 threads: int = 1) -> None:
+        if policy not in ("hold", "neutral"):
+            raise InputError(f"policy must be 'hold' or 'neutral', got {policy!r}")
+        if not 0.0 <= threshold <= 1.0:
+            raise InputError(f"threshold must lie in [0, 1], got {threshold!r}")
+        self.threshold, self.max_missing = float(threshold), float(max_missing)
+        self.policy, self.eyes_together = policy, eyes_together
+        self.models: dict[str, RegionModel] = {
+            name: load_region(name, models_dir, threads) for name in TASKS}
+        self.rig = load_rig()
+        self.channel_names = ch.NAMES
+        self._col = {n: i for i, n in enumerate(self.channel_names)}
+        self._out_cols = {
+            "reye": [self._col[c] for c in TASKS["reye"].channels],
+            "leye": [self._col[c] for c in left_eye_channels()],
+            "mouth": [self._col[c] for c in TASKS["mouth"].channels],
+            "head": [self._col[f"neck1_{a}rotation"] for a in "ZXY"],
+        }
+        self._rig_cols = [self._col[c.name] for c in self.rig.channels]
+        self._smoothing = None if smoothing is None else OneEuro(smoothing)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget held values and filter state (a new video)."""
+        self._last: dict[str, np.ndarray] = {}
+        self._last_translation: np.ndarray | None = None
+        if self._smoothing is not None:
+            self._smoothing.reset()
+
+    # ----------------------------------------------------------------------------------
+    def process(self, points: np.ndarray, image_size: tuple[float, float],
+                camera: Camera | Sequence[float] | None = None,
+                timestamp: float | None = None) -> FaceResult:
+        """One frame: ``points`` (70, 3) = x_px, y_px, confidence."""
+        pts = np.asarray(points, dtype=float)
+        if pts.shape != (N_FACE, 3):
+            raise InputError(f"points must be ({N_FACE}, 3) [x_px, y_px, confidence] in the "
+                             f"70-point layout, got shape {pts.shape}")
+        ts = None if timestamp is None else [timestamp]
+        return self.process_batch(pts[None], image_size, camera, ts).frame(0)
+
+    def process_batch(self, points: np.ndarray, image_size: tuple[float, float],
+                      camera: Camera | Sequence[float] | None = None,
+                      timestamps: Sequence[float] | np.ndarray | None = None) -> FaceBatch:
+        """Frames in order: ``points`` (N, 70, 3). Held values flow from frame to frame."""
+        pts = self._validate(points)
+        n = len(pts)
+        cam = _camera(camera, image_size)
+        intr = np.broadcast_to(cam.as_array(), (n, 4))
+        values = np.zeros((n, len(self.channel_names)))
+        status = {r: np.full(n, "ok", dtype="<U7") for r in REGION_NAMES}
+        descriptors = {}
+        # 1–3. descriptors, one network call per region, the left eye through the mirror
+        for region in REGION_NAMES:
+            model = self.models["reye" if region == "leye" else region]
+            task = TASKS[model.name]
+            if region == "leye":
+                d = ensrm_left_eye(pts, threshold=self.threshold, variant=model.variant)
+            else:
+                d = ensrm(pts, task.region, threshold=self.threshold, variant=model.variant)
+            usable = (d.missing_fraction <= self.max_missing) & d.frame_ok
+            out = np.zeros((n, len(task.channels)))
+            out[usable] = model.predict(d.flat()[usable])
+            if region == "leye":
+                out *= mirror_signs()
+            matrix = d.matrix.copy()
+            matrix[~usable] = 0.0
+            descriptors[region] = matrix
+            values[:, self._out_cols[region]] = out
+            status[region][~usable] = "missing"
+        # 4. eyes move together: an eye that did not run copies the one that did
+        if self.eyes_together:
+            self._fill_eye(values, status)
+        # 5. hold / neutral for the rest
+        for region in REGION_NAMES:
+            self._apply_policy(region, values, status[region])
+        # 6. smoothing over time
+        if self._smoothing is not None:
+            times = (np.arange(n, dtype=float) / 30.0 if timestamps is None
+                     else np.asarray(timestamps, dtype=float))
+            values = self._smoothing.run(values, times)
+        # 7. head rotation, translation, gaze, hip positions
+        rotation = head_rotation_from_neck1(values[:, self._out_cols["head"]])
+        translation = self._translation(pts, values, rotation, intr, status["head"])
+        values[:, [self._col[f"hip_{a}position"] for a in "XYZ"]] = \
+            hip_position(rotation, translation)
+        gaze_local = eye_directions(self.rig, values[:, self._rig_cols]) @ CAMERA_FROM_BVH.T
+        gaze = np.einsum("nij,nkj->nki", rotation, gaze_local)
+        return FaceBatch(self.channel_names, values, rotation, translation,
+                         {"right": gaze[:, 0], "left": gaze[:, 1]}, status, descriptors)
+
+    # ----------------------------------------------------------------------------------
+    def _validate(self, points: np.ndarray) -> np.ndarray:
+        try:
+            pts = np.asarray(points, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError("points must be numbers: (N, 70, 3) x_px, y_px, confidence") \
+                from None
+        if pts.ndim != 3 or pts.shape[1:] != (N_FACE, 3):
+            raise InputError(f"points must be (N, {N_FACE}, 3) [x_px, y_px, confidence] in "
+                             f"the 70-point layout, got shape {pts.shape}")
+        if len(pts) == 0:
+            raise InputError("no frames: points is empty")
+        conf = pts[..., 2]
+        if not np.isfinite(conf).all() or (conf < 0).any() or (conf > 1 + 1e-6).any():
+            f, p = np.argwhere(~np.isfinite(conf) | (conf < 0) | (conf > 1 + 1e-6))[0]
+            raise InputError(f"confidence must lie in [0, 1]: frame {f}, point {p} has "
+                             f"{conf[f, p]!r}")
+        bad = (conf >= self.threshold) & ~np.isfinite(pts[..., :2]).all(axis=-1)
+        if bad.any():
+            f, p = np.argwhere(bad)[0]
+            raise InputError(f"frame {f}, point {p}: coordinates {pts[f, p, :2]} are not "
+                             "finite but its confidence says visible")
+        return pts
+
+    def _fill_eye(self, values: np.ndarray, status: dict[str, np.ndarray]) -> None:
+        right, left = self._out_cols["reye"], self._out_cols["leye"]
+        signs = np.array([1.0 if n in _GAZE else ch.BY_NAME[n].mirror_sign
+                          for n in TASKS["reye"].channels])
+        for src, dst, s_name, d_name in ((right, left, "reye", "leye"),
+                                         (left, right, "leye", "reye")):
+            fill = (status[d_name] == "missing") & (status[s_name] == "ok")
+            values[np.ix_(fill, dst)] = values[np.ix_(fill, src)] * signs
+            status[d_name][fill] = "ok"
+
+    def _apply_policy(self, region: str, values: np.ndarray, status: np.ndarray) -> None:
+        cols = self._out_cols[region]
+        missing = status == "missing"
+        if not missing.any():
+            self._last[region] = values[-1, cols].copy()
+            return
+        ok = ~missing
+        if self.policy == "hold":
+            idx = np.maximum.accumulate(np.where(ok, np.arange(len(status)), -1))
+            held = idx >= 0
+            fill = missing & held
+            values[np.ix_(fill, cols)] = values[idx[fill]][:, cols]
+            status[fill] = "held"
+            before = missing & ~held
+            if region in self._last:
+                values[np.ix_(before, cols)] = self._last[region]
+                status[before] = "held"
+            else:
+                values[np.ix_(before, cols)] = 0.0
+                status[before] = "neutral"
+        else:
+            values[np.ix_(missing, cols)] = 0.0
+            status[missing] = "neutral"
+        if status[-1] != "neutral":
+            self._last[region] = values[-1, cols].copy()
+
+    def _translation(self, pts: np.ndarray, values: np.ndarray, rotation: np.ndarray,
+                     intr: np.ndarray, head_status: np.ndarray) -> np.ndarray:
+        """Least-squares translation of the posed rig (mean identity), rotation fixed."""
+        posed = pose_points(self.rig, values[:, self._rig_cols])[:, :N_IBUG]
+        model = (posed - self.rig.head_origin) @ CAMERA_FROM_BVH.T / 100.0
+        visible = pts[:, :N_IBUG, 2] >= self.threshold
+        pixels = np.where(visible[..., None], pts[:, :N_IBUG, :2], 0.0)
+        enough = visible.sum(axis=1) >= 4
+        t = np.empty((len(pts), 3))
+        if enough.any():
+            t[enough] = solve_translation(model[enough], pixels[enough], visible[enough],
+                                          rotation[enough], intr[enough])
+        last = DEFAULT_TRANSLATION if self._last_translation is None else self._last_translation
+        for i in np.flatnonzero(~enough):  # no face: keep the previous position
+            t[i] = t[i - 1] if i > 0 else last
+        self._last_translation = t[-1].copy()
+        return t
+
+
+def _camera(camera: Camera | Sequence[float] | None, image_size: tuple[float, float]
+            ) -> Camera:
+    if camera is None:
+        return default_camera(image_size)
+    if isinstance(camera, Camera):
+        return camera
+    vals = [float(v) for v in camera]
+    if len(vals) != 4 or vals[0] <= 0 or vals[1] <= 0:
+        raise InputError(f"camera must be (fx, fy, cx, cy) with positive focal lengths, "
+                         f"got {camera!r}")
+    return Camera(*vals)
+
+
+def gaze_target(result: FaceResult, surface: np.ndarray | tuple) -> dict[str, np.ndarray | None]:
+    """Where each eye's gaze ray meets a plane or a triangle, in camera coordinates.
+
+    ``surface`` is a triangle (3, 3) of camera-frame points in metres, or a plane given
+    as ``(point (3,), normal (3,))``. Rays start at the eyeball centres. Returns per eye
+    the hit point, or None where the ray misses (parallel, behind the eye, or outside
+    the triangle) — the paper's "gaze attention" event is a hit.
+    """
+    rig = load_rig()
+    centres_local = rig.positions[list(rig.eye_centres)]
+    centres = (centres_local - rig.head_origin) @ CAMERA_FROM_BVH.T / 100.0
+    origins = centres @ result.head_rotation.T + result.head_translation
+    s = np.asarray(surface[0] if isinstance(surface, tuple) else surface, dtype=float)
+    if isinstance(surface, tuple):
+        point, normal = s, np.asarray(surface[1], dtype=float)
+        tri = None
+    else:
+        if s.shape != (3, 3):
+            raise InputError(f"a triangle is (3, 3) points, got shape {s.shape}")
+        tri = s
+        point, normal = s[0], np.cross(s[1] - s[0], s[2] - s[0])
+    out: dict[str, np.ndarray | None] = {}
+    for k, side in enumerate(("right", "left")):
+        d = result.gaze[side]
+        denom = float(normal @ d)
+        if abs(denom) < 1e-12:
+            out[side] = None
+            continue
+        t = float(normal @ (point - origins[k])) / denom
+        if t <= 0:
+            out[side] = None
+            continue
+        hit = origins[k] + t * d
+        if tri is not None and not _in_triangle(hit, tri):
+            out[side] = None
+            continue
+        out[side] = hit
+    return out
+
+
+def _in_triangle(p: np.ndarray, tri: np.ndarray) -> bool:
+    """Barycentric test for a point on the triangle's plane."""
+    v0, v1, v2 = tri[1] - tri[0], tri[2] - tri[0], p - tri[0]
+    d00, d01, d11 = v0 @ v0, v0 @ v1, v1 @ v1
+    d20, d21 = v2 @ v0, v2 @ v1
+    den = d00 * d11 - d01 * d01
+    if abs(den) < 1e-18:
+        return False
+    v = (d11 * d20 - d01 * d21) / den
+    w = (d00 * d21 - d01 * d20) / den
+    return v >= 0 and w >= 0 and v + w <= 1

@@ -1,0 +1,85 @@
+"""What each face ensemble learns: its descriptor region, its output channels and ranges.
+
+Shared by training (which makes the data) and the runtime (which runs the models), so
+the two can never disagree on inputs, outputs or normalisation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mocapnet_total.face import channels as ch
+from mocapnet_total.face.regions import HEAD, MOUTH, REYE, Region
+
+DESCRIPTOR_VARIANT = "dual"  # see face.descriptor.Variant; recorded in every model card
+
+
+@dataclass(frozen=True)
+class Task:
+    """One ensemble: eNSRM of ``region`` in, ``channels`` (degrees) out."""
+
+    name: str
+    region: Region
+    channels: tuple[str, ...]
+    lo: np.ndarray  # (C,) range used to normalise each output to [−2, 2]
+    hi: np.ndarray
+
+    @property
+    def n_inputs(self) -> int:
+        return self.region.size**2
+
+    def normalise(self, values: np.ndarray) -> np.ndarray:
+        return 4.0 * (values - self.lo) / (self.hi - self.lo) - 2.0
+
+    def denormalise(self, y: np.ndarray) -> np.ndarray:
+        return self.lo + (y + 2.0) * (self.hi - self.lo) / 4.0
+
+
+def _task(name: str, region: Region, specs: tuple[ch.ChannelSpec, ...]) -> Task:
+    return Task(name, region, tuple(s.name for s in specs),
+                np.array([s.lo for s in specs], dtype=np.float32),
+                np.array([s.hi for s in specs], dtype=np.float32))
+
+
+HEAD_ROTATIONS = tuple(ch.BY_NAME[f"neck1_{a}rotation"] for a in "ZXY")
+
+TASKS: dict[str, Task] = {
+    "reye": _task("reye", REYE, ch.region_channels("reye")),
+    "mouth": _task("mouth", MOUTH, ch.region_channels("mouth")),
+    "head": _task("head", HEAD, HEAD_ROTATIONS),
+}
+"""The left eye has no task: it runs "reye" on the mirrored face."""
+
+
+def left_eye_channels() -> tuple[str, ...]:
+    """The left-eye channels, in the order of the right-eye task's outputs."""
+    return tuple(ch.BY_NAME[n].mirror_name for n in TASKS["reye"].channels)
+
+
+def mirror_signs() -> np.ndarray:
+    """Sign that turns a right-eye output on the mirrored face into the left-eye value."""
+    return np.array([ch.BY_NAME[n].mirror_sign for n in TASKS["reye"].channels],
+                    dtype=np.float32)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    samples: int = 2**18
+    held_out: int = 2**14
+    seed: int = 0
+    width: int = 256  # hidden width = λ · 256; λ = width / 256 in the card
+    depth: int = 9  # hidden dense layers; a skip connection every 3
+    dropout: float = 0.2
+    dropout_layers: int = 8
+    # The paper: Adam 0.00017 with batches of 32. On two CPU cores a batch of 32 spends
+    # most of its time in per-step overhead; 256 with the learning rate scaled by the
+    # batch ratio (linear scaling, 0.00017 · 8 ≈ 0.0014, rounded down) trains the same
+    # number of samples ~5× faster (measured: benchmarks/README.md).
+    lr: float = 1e-3
+    batch: int = 256
+    epochs: int = 24
+    patience: int = 3  # epochs without a 1 % gain in held-out loss before stopping
+    max_minutes: float = 30.0
+    variant: str = DESCRIPTOR_VARIANT

@@ -1,0 +1,165 @@
+"""FaceCapture on the shipped models: conventions, occlusion policy, errors, gaze targets."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mocapnet_total.bvh import default_armature
+from mocapnet_total.camera import CAMERA_FROM_BVH
+from mocapnet_total.errors import InputError
+from mocapnet_total.face.capture import FaceCapture, gaze_target
+from mocapnet_total.face.sampling import REGION_POINTS, SampleConfig, generate
+
+SIZE = (1280, 720)
+
+
+@pytest.fixture(scope="module")
+def faces() -> np.ndarray:
+    """Synthetic faces in one 1280×720 camera (f = 1280, the default camera)."""
+    cfg = SampleConfig(image_long_side=(1280, 1280), focal=(1.0, 1.0), point_dropout=0.0,
+                       region_occlusion=0.0, noise=(0.005, 0.005))
+    s = generate(64, seed=21, config=cfg)
+    keep = np.isclose(s.image_size[:, 0], 1280) & np.isclose(s.image_size[:, 1], 720)
+    assert keep.sum() >= 5
+    return s.points[keep].astype(float)
+
+
+@pytest.fixture(scope="module")
+def fc() -> FaceCapture:
+    return FaceCapture()
+
+
+def test_forward_kinematics_of_the_channels_gives_head_pose_and_gaze(
+        fc: FaceCapture, faces: np.ndarray) -> None:
+    batch = fc.process_batch(faces, SIZE)
+    arm = default_armature()
+    frames = np.zeros((len(batch), arm.n_channels))
+    for i, name in enumerate(batch.channel_names):
+        frames[:, arm.channel_index(name)] = batch.values[:, i]
+    pos, rot = arm.forward_kinematics(frames, return_rotations=True)
+    head = arm.joint_index("head")
+    np.testing.assert_allclose(CAMERA_FROM_BVH @ rot[:, head] @ CAMERA_FROM_BVH,
+                               batch.head_rotation, atol=1e-9)
+    eyes = (pos[:, arm.joint_index("eye.r")] + pos[:, arm.joint_index("eye.l")]) / 2
+    np.testing.assert_allclose(eyes @ CAMERA_FROM_BVH.T / 100.0, batch.head_translation,
+                               atol=1e-9)
+    for side, joint in (("right", "eye.r"), ("left", "eye.l")):
+        forward = rot[:, arm.joint_index(joint), :, 2]  # the eye's +z, world
+        np.testing.assert_allclose(forward @ CAMERA_FROM_BVH.T, batch.gaze[side], atol=1e-9)
+
+
+def test_frontal_face_looking_at_the_camera(fc: FaceCapture) -> None:
+    cfg = SampleConfig(yaw=(0, 0), pitch=(0, 0), roll=(0, 0), identity_range=0.0,
+                       channel_scale=0.0, noise=(0, 0), point_dropout=0.0,
+                       region_occlusion=0.0, image_long_side=(1280, 1280), focal=(1, 1))
+    s = generate(16, seed=1, config=cfg)
+    keep = np.isclose(s.image_size[:, 0], 1280) & np.isclose(s.image_size[:, 1], 720)
+    b = fc.process_batch(s.points[keep], SIZE)
+    angle = np.degrees(np.arccos(np.clip((np.trace(b.head_rotation, axis1=1, axis2=2) - 1)
+                                         / 2, -1, 1)))
+    assert np.all(angle < 6.0)
+    for side in ("right", "left"):
+        assert np.all(b.gaze[side][:, 2] < -0.95)  # towards the camera
+    np.testing.assert_allclose(b.head_translation, s.head_translation[keep], atol=0.05)
+
+
+@pytest.mark.parametrize("region", ["reye", "leye", "mouth"])
+def test_masking_a_region_leaves_the_other_regions_exactly_unchanged(
+        fc: FaceCapture, faces: np.ndarray, region: str) -> None:
+    capture = FaceCapture(policy="neutral")
+    full = capture.process_batch(faces, SIZE)
+    masked = faces.copy()
+    masked[:, REGION_POINTS[region], 2] = 0.0
+    part = capture.process_batch(masked, SIZE)
+    assert np.all(part.regions[region] == "neutral")
+    others = {"reye": ("leye", "mouth"), "leye": ("reye", "mouth"),
+              "mouth": ("reye", "leye")}[region]
+    cols = {r: [full.channel_names.index(c) for c in _region_channels(capture, r)]
+            for r in ("reye", "leye", "mouth")}
+    for other in others:
+        assert np.all(part.regions[other] == "ok")
+        np.testing.assert_array_equal(part.values[:, cols[other]], full.values[:, cols[other]])
+    np.testing.assert_array_equal(part.values[:, cols[region]], 0.0)
+
+
+def _region_channels(fc: FaceCapture, region: str) -> list[str]:
+    return [fc.channel_names[i] for i in fc._out_cols[region]]  # noqa: SLF001
+
+
+def test_hold_policy_keeps_the_last_confident_value(faces: np.ndarray) -> None:
+    capture = FaceCapture(policy="hold")
+    seq = faces[:4].copy()
+    seq[2:, REGION_POINTS["mouth"], 2] = 0.0
+    b = capture.process_batch(seq, SIZE)
+    assert list(b.regions["mouth"]) == ["ok", "ok", "held", "held"]
+    cols = [b.channel_names.index(c) for c in _region_channels(capture, "mouth")]
+    np.testing.assert_array_equal(b.values[2, cols], b.values[1, cols])
+    # The held value carries into the next call, and a new video starts neutral.
+    nxt = capture.process(seq[3], SIZE)
+    assert nxt.regions["mouth"] == "held"
+    capture.reset()
+    assert capture.process(seq[3], SIZE).regions["mouth"] == "neutral"
+
+
+def test_eyes_move_together_fills_an_occluded_eye(faces: np.ndarray) -> None:
+    capture = FaceCapture(policy="neutral", eyes_together=True)
+    seq = faces[:3].copy()
+    seq[:, REGION_POINTS["leye"], 2] = 0.0
+    b = capture.process_batch(seq, SIZE)
+    assert np.all(b.regions["leye"] == "ok")
+    np.testing.assert_allclose(b.channels["eye.l_Yrotation"], b.channels["eye.r_Yrotation"])
+    np.testing.assert_allclose(b.channels["oculi01.l_Zrotation"],
+                               -b.channels["oculi01.r_Zrotation"])
+
+
+def test_a_frame_without_a_face_returns_the_policy_not_an_exception(fc: FaceCapture) -> None:
+    capture = FaceCapture(policy="neutral")
+    r = capture.process(np.zeros((70, 3)), SIZE)
+    assert set(r.regions.values()) == {"neutral"}
+    assert all(np.isfinite(v) for v in r.channels.values())
+    np.testing.assert_allclose(r.head_rotation, np.eye(3), atol=1e-12)
+
+
+@pytest.mark.parametrize("bad, message", [
+    (np.zeros((68, 3)), "(70, 3)"),
+    (np.zeros((70, 2)), "(70, 3)"),
+])
+def test_wrong_shapes_get_a_clear_error(fc: FaceCapture, bad: np.ndarray, message: str) -> None:
+    with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        fc.process(bad, SIZE)
+
+
+def test_nan_empty_and_bad_confidence_get_clear_errors(fc: FaceCapture,
+                                                       faces: np.ndarray) -> None:
+    pts = faces[0].copy()
+    pts[10, 0] = np.nan
+    with pytest.raises(InputError, match="frame 0, point 10"):
+        fc.process(pts, SIZE)
+    pts = faces[0].copy()
+    pts[3, 2] = -0.5
+    with pytest.raises(InputError, match="confidence"):
+        fc.process(pts, SIZE)
+    with pytest.raises(InputError, match="empty"):
+        fc.process_batch(np.zeros((0, 70, 3)), SIZE)
+    # NaN on an occluded point is fine: detectors write NaN for what they did not see.
+    pts = faces[0].copy()
+    pts[10] = [np.nan, np.nan, 0.0]
+    assert np.isfinite(fc.process(pts, SIZE).head_translation).all()
+
+
+def test_gaze_target_hits_a_screen_in_front_and_misses_behind(fc: FaceCapture,
+                                                              faces: np.ndarray) -> None:
+    r = fc.process(faces[0], SIZE)
+    # A huge plane between the face and the camera, facing it: both rays hit it.
+    z = r.head_translation[2] / 2
+    hits = gaze_target(r, (np.array([0.0, 0.0, z]), np.array([0.0, 0.0, 1.0])))
+    for side in ("right", "left"):
+        if r.gaze[side][2] < 0:
+            assert hits[side] is not None and hits[side][2] == pytest.approx(z)
+    # The same plane behind the head: no hit.
+    behind = gaze_target(r, (np.array([0.0, 0.0, 5.0]), np.array([0.0, 0.0, 1.0])))
+    assert behind["right"] is None or r.gaze["right"][2] > 0
+    # A tiny triangle far off to the side: a miss.
+    tri = np.array([[10.0, 10.0, z], [10.1, 10.0, z], [10.0, 10.1, z]])
+    assert gaze_target(r, tri)["right"] is None

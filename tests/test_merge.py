@@ -1,0 +1,299 @@
+"""Merging face output into a MocapNET body BVH: bit identity, head orientation, CLI."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mocapnet_total import bvh
+from mocapnet_total.armature import Armature
+from mocapnet_total.body_bridge import (
+    MergeWarning,
+    add_merge,
+    merge_face_into_body,
+    neck_up_channels,
+    neck_up_joints,
+)
+from mocapnet_total.errors import InputError
+from mocapnet_total.face.channels import CHANNELS, NAMES
+from mocapnet_total.sinks import ChannelTable, read_channels, write_channels
+
+DATA = Path(__file__).parent / "data" / "channels"
+EXPRESSION = [n for n in NAMES if not n.startswith(("hip_", "neck1_"))]
+
+
+@pytest.fixture
+def body(shared: Path) -> bvh.Motion:
+    return bvh.load(shared / "mocapnet" / "CMU_Sample_05_01.bvh")
+
+
+def _smooth_face(n: int, seed: int = 0, frame_time: float = 0.04) -> bvh.Motion:
+    """A face-only BVH: every face channel a smooth random curve within its limits, the
+    body unrotated, a hip position (which merging must not copy) and a small head turn."""
+    arm = bvh.default_armature()
+    rng = np.random.default_rng(seed)
+    t = np.arange(n)[:, None] * frame_time
+    frames = np.zeros((n, arm.n_channels))
+    for c in CHANNELS:
+        lo, hi = (c.lo, c.hi) if c.is_rotation else (-30.0, 30.0)
+        w, phase = rng.uniform(0.3, 3.0, 2), rng.uniform(0, 2 * np.pi, 2)
+        wave = 0.5 * (np.sin(w[0] * t[:, 0] + phase[0]) + np.sin(w[1] * t[:, 0] + phase[1]))
+        frames[:, arm.channel_index(c.name)] = (
+            (lo + hi) / 2 + 0.45 * (hi - lo) * wave)
+    frames[:, arm.joint_columns("head")] = 5 * np.sin(t * [1.1, 0.7, 1.9])
+    return bvh.Motion(arm, frames, frame_time)
+
+
+def _face_table(face: bvh.Motion) -> ChannelTable:
+    return ChannelTable.from_motion(face, [n for n in NAMES if face.channel(n).any()])
+
+
+def _world_rotation(motion: bvh.Motion, joint: str) -> np.ndarray:
+    _, rot = motion.armature.forward_kinematics(motion.frames, return_rotations=True)
+    return rot[:, motion.armature.joint_index(joint)]
+
+
+def _others(motion: bvh.Motion) -> list[int]:
+    neck_up = set(neck_up_channels(motion.armature))
+    return [k for k, n in enumerate(motion.channel_names) if n not in neck_up]
+
+
+def test_neck_up_is_neck1_head_and_the_face(body: bvh.Motion) -> None:
+    joints = neck_up_joints(body.armature)
+    assert joints[:2] == ["neck1", "head"]
+    assert {"jaw", "eye.r", "eye.l", "tongue07.l", "oculi01.l"} <= set(joints)
+    assert not {"neck", "hip", "chest", "rshoulder"} & set(joints)
+    assert len(neck_up_channels(body.armature)) == 3 * len(joints)
+
+
+def test_other_channels_stay_bit_identical_and_file_reloads_equal(
+        body: bvh.Motion, tmp_path: Path) -> None:
+    face = _smooth_face(body.n_frames)
+    merged = merge_face_into_body(body, face)
+    keep = _others(body)
+    np.testing.assert_array_equal(merged.frames[:, keep], body.frames[:, keep])
+    for c in ("hip_Xposition", "hip_Yposition", "hip_Zposition"):  # the body keeps its root
+        np.testing.assert_array_equal(merged.channel(c), body.channel(c))
+    for c in EXPRESSION:  # the face's expression is copied exactly
+        np.testing.assert_array_equal(merged.channel(c), face.channel(c))
+    np.testing.assert_array_equal(merged.frames[:, body.armature.joint_columns("head")],
+                                  face.frames[:, face.armature.joint_columns("head")])
+    assert merged.armature is body.armature and merged.frame_time == body.frame_time
+    out = tmp_path / "merged.bvh"
+    bvh.save(out, merged)
+    again = bvh.load(out)
+    np.testing.assert_array_equal(again.frames, merged.frames)
+    assert again.armature.joints == body.armature.joints
+    assert again.frame_time == body.frame_time
+
+
+def test_world_mode_keeps_the_face_head_orientation(body: bvh.Motion) -> None:
+    face = _smooth_face(body.n_frames, seed=3)
+    merged = merge_face_into_body(body, face)
+    np.testing.assert_allclose(_world_rotation(merged, "head"), _world_rotation(face, "head"),
+                               atol=1e-6, rtol=0)
+    # the body moves its neck, so local copying would not have done it
+    local = merge_face_into_body(body, face, head_mode="local")
+    assert np.abs(_world_rotation(local, "head") - _world_rotation(face, "head")).max() > 0.05
+    np.testing.assert_array_equal(local.frames[:, body.armature.joint_columns("neck1")],
+                                  face.frames[:, face.armature.joint_columns("neck1")])
+
+
+def test_world_mode_from_a_channel_table(body: bvh.Motion) -> None:
+    face = _smooth_face(body.n_frames, seed=4)
+    face.frames[:, face.armature.joint_columns("head")] = 0.0  # a table has no head bone
+    merged = merge_face_into_body(body, _face_table(face))
+    np.testing.assert_allclose(_world_rotation(merged, "head"), _world_rotation(face, "head"),
+                               atol=1e-6, rtol=0)
+    np.testing.assert_array_equal(merged.frames[:, body.armature.joint_columns("head")], 0.0)
+    # neck-up channels the table does not carry keep the body's values
+    tongue = body.armature.joint_columns("tongue03")
+    np.testing.assert_array_equal(merged.frames[:, tongue], body.frames[:, tongue])
+    keep = _others(body)
+    np.testing.assert_array_equal(merged.frames[:, keep], body.frames[:, keep])
+
+
+def test_expression_only_table_leaves_the_head_alone(body: bvh.Motion) -> None:
+    face = ChannelTable.from_motion(_smooth_face(body.n_frames), EXPRESSION)
+    merged = merge_face_into_body(body, face)
+    for joint in ("neck1", "head"):
+        cols = body.armature.joint_columns(joint)
+        np.testing.assert_array_equal(merged.frames[:, cols], body.frames[:, cols])
+
+
+def test_face_channels_restricts_what_is_taken(body: bvh.Motion) -> None:
+    face = _smooth_face(body.n_frames)
+    merged = merge_face_into_body(body, face, face_channels=["jaw_Xrotation"])
+    changed = np.flatnonzero((merged.frames != body.frames).any(axis=0))
+    assert [body.channel_names[k] for k in changed] == ["jaw_Xrotation"]
+    with pytest.raises(InputError, match="does not provide neck-up channels hip_Xposition"):
+        merge_face_into_body(body, face, face_channels=["hip_Xposition"])
+
+
+def test_shorter_face_warns_and_later_frames_keep_the_body(body: bvh.Motion) -> None:
+    face = _smooth_face(100)
+    with pytest.warns(MergeWarning, match="has 100 frames, the body 599: frames 100–598 keep"):
+        merged = merge_face_into_body(body, face)
+    np.testing.assert_array_equal(merged.frames[100:], body.frames[100:])
+    full = merge_face_into_body(body, _smooth_face(body.n_frames))
+    np.testing.assert_array_equal(merged.frames[:100], full.frames[:100])  # same curves
+
+
+def test_longer_face_warns_and_extra_frames_are_ignored(body: bvh.Motion) -> None:
+    face = _smooth_face(body.n_frames + 10)
+    with pytest.warns(MergeWarning, match="the last 10 face frames are ignored"):
+        merged = merge_face_into_body(body, face)
+    assert merged.n_frames == body.n_frames
+
+
+def test_frame_time_mismatch_warns(body: bvh.Motion) -> None:
+    face = _smooth_face(body.n_frames, frame_time=1 / 30)
+    with pytest.warns(MergeWarning, match="frame time 0.0333333 s, the body 0.04 s"):
+        merge_face_into_body(body, face)
+    table = _face_table(face)
+    table.frame_time = None  # a CSV: the time column says it
+    with pytest.warns(MergeWarning, match="frame time"):
+        merge_face_into_body(body, table)
+
+
+def _without(armature: Armature, root: str, keep_root: bool) -> Armature:
+    """The armature with the subtree under ``root`` removed (and ``root`` too unless kept)."""
+    drop = {root}
+    for j in armature.joints:
+        if j.parent in drop:
+            drop.add(j.name)
+    if keep_root:
+        drop.discard(root)
+    return Armature(j for j in armature.joints if j.name not in drop)
+
+
+def _restrict(motion: bvh.Motion, armature: Armature) -> bvh.Motion:
+    cols = [motion.column(n) for n in armature.channel_names]
+    return bvh.Motion(armature, motion.frames[:, cols], motion.frame_time)
+
+
+def test_body_without_face_joints_is_refused(body: bvh.Motion) -> None:
+    faceless = _restrict(body, _without(body.armature, "head", keep_root=True))
+    face = _smooth_face(body.n_frames)
+    with pytest.raises(InputError, match=r"body BVH lacks the face joints (__jaw|special)"):
+        merge_face_into_body(faceless, face)
+    with pytest.raises(InputError, match="lacks the face joints"):
+        merge_face_into_body(faceless, _face_table(face))
+    headless = _restrict(body, _without(body.armature, "neck1", keep_root=False))
+    with pytest.raises(InputError, match="lacks the face joints neck1, head"):
+        merge_face_into_body(headless, face)
+
+
+def test_unknown_face_channels_are_named(body: bvh.Motion) -> None:
+    with pytest.raises(InputError, match="unknown channel names nose_Xrotation") as info:
+        merge_face_into_body(body, read_channels(DATA / "unknown_face_channels.csv"),
+                             face_name="f.csv")
+    assert info.value.path == "f.csv"
+
+
+def test_body_channels_in_a_face_table_are_ignored_with_a_warning(body: bvh.Motion) -> None:
+    n = body.n_frames
+    table = ChannelTable(["hip_Xposition", "abdomen_Xrotation", "jaw_Xrotation"], np.arange(n),
+                         np.arange(n) * 0.04, np.ones((n, 3)), None, 0.04)
+    with pytest.warns(MergeWarning, match="not neck-up: abdomen_Xrotation$"):
+        merged = merge_face_into_body(body, table)
+    changed = np.flatnonzero((merged.frames != body.frames).any(axis=0))
+    assert [body.channel_names[k] for k in changed] == ["jaw_Xrotation"]
+
+
+# --------------------------------------------------------------------------------------
+# Command line, through add_merge on a test parser
+# --------------------------------------------------------------------------------------
+
+def _cli(*argv: str | Path) -> int:
+    p = argparse.ArgumentParser()
+    handler = add_merge(p)
+    return handler(p.parse_args([str(a) for a in argv]))
+
+
+@pytest.fixture
+def body_file(shared: Path) -> Path:
+    return shared / "mocapnet" / "CMU_Sample_05_01.bvh"
+
+
+@pytest.mark.parametrize("suffix", [".bvh", ".csv", ".jsonl"])
+def test_cli_writes_the_merged_file(body: bvh.Motion, body_file: Path, tmp_path: Path,
+                                    capsys: pytest.CaptureFixture[str], suffix: str) -> None:
+    face = _smooth_face(body.n_frames, seed=5)
+    face_file = tmp_path / f"face{suffix}"
+    if suffix == ".bvh":
+        bvh.save(face_file, face)
+    else:
+        face.frames[:, face.armature.joint_columns("head")] = 0.0
+        write_channels(face_file, _face_table(face))
+    out = tmp_path / "out.bvh"
+    assert _cli("--body", body_file, "--face", face_file, "--out", out) == 0
+    line = capsys.readouterr().out
+    assert line.count("\n") == 1 and f"wrote {out}: 599 frames" in line and "world" in line
+    merged = bvh.load(out)
+    assert merged.armature.joints == body.armature.joints
+    keep = _others(body)
+    np.testing.assert_array_equal(merged.frames[:, keep], body.frames[:, keep])
+    np.testing.assert_allclose(_world_rotation(merged, "head"), _world_rotation(face, "head"),
+                               atol=1e-6, rtol=0)
+    np.testing.assert_array_equal(merged.frames, merge_face_into_body(body, face).frames)
+
+
+def test_cli_head_mode_local(body: bvh.Motion, body_file: Path, tmp_path: Path) -> None:
+    face = _smooth_face(body.n_frames)
+    bvh.save(tmp_path / "face.bvh", face)
+    out = tmp_path / "out.bvh"
+    _cli("--body", body_file, "--face", tmp_path / "face.bvh", "--out", out,
+         "--head-mode", "local")
+    np.testing.assert_array_equal(bvh.load(out).channel("neck1_Yrotation"),
+                                  face.channel("neck1_Yrotation"))
+
+
+def test_cli_refuses_to_overwrite(body: bvh.Motion, body_file: Path, tmp_path: Path) -> None:
+    face_file = tmp_path / "face.bvh"
+    bvh.save(face_file, _smooth_face(body.n_frames))
+    out = tmp_path / "out.bvh"
+    out.write_text("precious")
+    with pytest.raises(InputError, match="already exists; pass --force"):
+        _cli("--body", body_file, "--face", face_file, "--out", out)
+    assert out.read_text() == "precious"
+    assert _cli("--body", body_file, "--face", face_file, "--out", out, "--force") == 0
+    assert bvh.load(out).n_frames == body.n_frames
+    for target, flag in ((body_file, "--body"), (face_file, "--face")):
+        with pytest.raises(InputError, match=f"--out would overwrite the {flag} input"):
+            _cli("--body", body_file, "--face", face_file, "--out", target, "--force")
+    assert not list(tmp_path.glob(".*.tmp"))  # the atomic write left no temporary file
+
+
+def test_cli_bad_input_is_one_line_input_error(body_file: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out.bvh"
+    cases = [
+        (("--body", tmp_path / "nope.bvh", "--face", DATA / "truncated_tail.csv"),
+         "cannot read"),
+        (("--body", body_file, "--face", tmp_path / "nope.csv"), "cannot read"),
+        (("--body", body_file, "--face", DATA / "unknown_suffix.txt"),
+         "unknown face file format '.txt'"),
+        (("--body", body_file, "--face", DATA / "unknown_face_channels.csv"),
+         "unknown channel names nose_Xrotation"),
+        (("--body", body_file, "--face", DATA / "non_numeric.csv"), "non-numeric"),
+    ]
+    for argv, problem in cases:
+        with pytest.raises(InputError, match=problem) as info:
+            _cli(*argv, "--out", out)
+        assert "\n" not in str(info.value)
+    with pytest.raises(InputError, match=r"--out must be a \.bvh file"):
+        _cli("--body", body_file, "--face", DATA / "non_numeric.csv", "--out",
+             tmp_path / "out.csv")
+    assert not out.exists()
+
+
+def test_cli_body_without_face_joints(body: bvh.Motion, body_file: Path,
+                                      tmp_path: Path) -> None:
+    faceless = tmp_path / "faceless.bvh"
+    bvh.save(faceless, _restrict(body, _without(body.armature, "neck1", keep_root=False)))
+    with pytest.raises(InputError, match="lacks the face joints neck1, head") as info:
+        _cli("--body", faceless, "--face", body_file, "--out", tmp_path / "o.bvh")
+    assert info.value.path == str(faceless)

@@ -1,0 +1,63 @@
+"""Training end to end on a tiny model: train, export ONNX, reload, same outputs as torch."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from mocapnet_total.face.ensemble import load_region  # noqa: E402
+from mocapnet_total.face.tasks import TASKS, TrainConfig  # noqa: E402
+from mocapnet_total.face.training import make_data, r2_scores, train  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, object]:
+    out = tmp_path_factory.mktemp("models")
+    torch.set_num_threads(1)
+    config = TrainConfig(samples=4096, held_out=1024, epochs=3, width=48, depth=6, batch=128)
+    card = train("mouth", config, out_dir=out, progress=False)
+    return card, out
+
+
+def test_exported_graph_matches_the_torch_model(tiny: tuple[dict, object]) -> None:
+    card, out = tiny
+    model = card["model"]
+    task = TASKS["mouth"]
+    x, _ = make_data(task, 256, seed=123)
+    with torch.no_grad():
+        expected = task.denormalise(model(torch.from_numpy(x)).numpy())
+    onnx = load_region("mouth", out)
+    got = onnx.predict(x)
+    assert got.shape == (len(x), len(task.channels))
+    np.testing.assert_allclose(got, expected, rtol=1e-4, atol=1e-3)
+    # Batch of one and empty batch: the dynamic batch dimension.
+    np.testing.assert_allclose(onnx.predict(x[:1]), expected[:1], rtol=1e-4, atol=1e-3)
+    assert onnx.predict(x[:0]).shape == (0, len(task.channels))
+
+
+def test_model_card_has_what_users_and_the_runtime_need(tiny: tuple[dict, object]) -> None:
+    _, out = tiny
+    card = json.loads((out / "mouth.json").read_text())
+    for key in ("region", "channels", "units", "ranges", "r2", "samples", "seed",
+                "train_seconds", "command", "descriptor"):
+        assert key in card
+    assert card["channels"] == list(TASKS["mouth"].channels)
+    assert set(card["r2"]) == set(card["channels"])
+    assert card["samples"] > 3000  # rows kept after the 15 % occlusion rule
+
+
+def test_even_a_tiny_model_learns_the_jaw(tiny: tuple[dict, object]) -> None:
+    """Three epochs on 4k samples already explain part of jaw opening on unseen faces."""
+    card, _ = tiny
+    assert card["r2"]["jaw_Xrotation"] > 0.2
+
+
+def test_r2_of_a_perfect_and_a_constant_prediction() -> None:
+    truth = np.random.default_rng(0).normal(size=(100, 3))
+    np.testing.assert_allclose(r2_scores(truth, truth), 1.0)
+    np.testing.assert_allclose(r2_scores(np.zeros_like(truth) + truth.mean(0), truth), 0.0,
+                               atol=1e-12)
