@@ -69,6 +69,11 @@ def _evaluate(args: argparse.Namespace) -> int:
         report = rig_fit.evaluate_rig(rig_fit.expand_inputs(args.inputs), args.image_size,
                                       camera, progress=not args.quiet)
         table = rig_fit.markdown(report)
+    elif args.suite == "synthetic":
+        from mocapnet_total.evaluate import synthetic
+
+        report = synthetic.evaluate_synthetic(args.n)
+        table = synthetic.markdown(report)
     else:
         raise NotBuiltError(f"'evaluate {args.suite}' is not built yet in mocapnet-total "
                             f"{__version__}")
@@ -84,7 +89,9 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 def _add_evaluate(p: argparse.ArgumentParser) -> Handler:
     p.add_argument("suite", choices=["rig", "synthetic", "real"],
-                   help="rig: fit the face rig to real 2D faces (paper Table 2/3 protocol)")
+                   help="rig: fit the face rig to real 2D faces (paper Table 2/3 protocol); "
+                        "synthetic: head pose, gaze and channels on unseen synthetic faces "
+                        "against cv2.solvePnP")
     p.add_argument("inputs", nargs="*", metavar="FILE",
                    help=".pts stills (68/70 points; image beside them) or landmark files")
     p.add_argument("--json", metavar="OUT", help="write the report as JSON")
@@ -93,6 +100,8 @@ def _add_evaluate(p: argparse.ArgumentParser) -> Handler:
                    help="image size where no image or header gives it")
     p.add_argument("--camera", metavar="fx,fy,cx,cy", help="intrinsics (default: f = larger "
                    "image side, centred)")
+    p.add_argument("--n", type=int, default=2000,
+                   help="synthetic: held-out faces per noise level (default 2000)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     return _evaluate
 
@@ -158,7 +167,7 @@ def _face_capture(args: argparse.Namespace):
     from mocapnet_total.smoothing import OneEuroConfig
 
     return FaceCapture(args.models, policy=args.policy, eyes_together=args.eyes_together,
-                       smoothing=OneEuroConfig() if args.smooth else None)
+                       smoothing=OneEuroConfig() if args.smooth else None, refine=args.refine)
 
 
 def _run_capture(source_path: str, outputs, args: argparse.Namespace) -> int:
@@ -168,7 +177,8 @@ def _run_capture(source_path: str, outputs, args: argparse.Namespace) -> int:
 
     parts = tuple(p.strip() for p in args.parts.split(",") if p.strip())
     compositor.check_outputs(outputs, [source_path])
-    source = open_source(source_path, getattr(args, "image_size", None))
+    source = open_source(source_path, getattr(args, "image_size", None),
+                         holistic=bool({"body", "hands"} & set(parts)))
     camera = parse_camera(args.camera) if args.camera else None
     summary = compositor.capture(source, outputs, parts, _face_capture(args), camera,
                                  progress=not args.quiet)
@@ -187,6 +197,9 @@ def _capture_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--eyes-together", action="store_true",
                    help="fill an occluded eye from the visible one")
     p.add_argument("--smooth", action="store_true", help="One Euro filter over time")
+    p.add_argument("--refine", type=int, default=0, metavar="N",
+                   help="refine each frame by N rig least-squares evaluations from the "
+                        "network's answer (e.g. 30): much better head pose, ~0.1 s a frame")
     p.add_argument("--models", metavar="DIR",
                    help="face models from 'mocapnet-total train' (default: the shipped ones)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
@@ -259,7 +272,29 @@ def _add_view(p: argparse.ArgumentParser) -> Handler:
     return add_view(p)
 
 
+def _bench(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from mocapnet_total import bench
+
+    report = bench.run(args.frames, args.calls)
+    print(bench.markdown(report))
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
+        print(f"wrote {args.json}")
+    return EXIT_OK
+
+
+def _add_bench(p: argparse.ArgumentParser) -> Handler:
+    p.add_argument("--frames", type=int, default=5000, help="frames for throughput")
+    p.add_argument("--calls", type=int, default=500, help="calls for latency percentiles")
+    p.add_argument("--json", metavar="OUT", help="write the numbers as JSON")
+    return _bench
+
+
 BUILT: dict[str, Callable[[argparse.ArgumentParser], Handler]] = {
+    "bench": _add_bench,
     "capture": _add_capture,
     "demo": _add_demo,
     "evaluate": _add_evaluate,

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from mocapnet_total.armature import Armature
 from mocapnet_total.bvh import BvhWriter, default_armature
 from mocapnet_total.camera import Camera
 from mocapnet_total.errors import InputError
@@ -100,6 +101,7 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
     fc = face_capture or FaceCapture()
     arm = default_armature()
     face_cols = np.array([arm.channel_index(n) for n in fc.channel_names])
+    solver, drop = _body_solver(arm, parts, source, camera)
     summary = Summary(outputs=[str(p) for p in outputs.paths()])
     frame_time = 1.0 / source.fps if source.fps > 0 else 1.0 / 30.0
     start = time.perf_counter()
@@ -127,7 +129,22 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
             pts = np.stack([f.face for f in batch])
             face = fc.process_batch(pts, source.image_size, camera, [f.t for f in batch])
             rows = np.zeros((len(batch), arm.n_channels))
-            if "face" in parts:
+            body_valid = None
+            if solver is not None and any(f.holistic is not None for f in batch):
+                from mocapnet_total.sources.holistic import HolisticResult, stack_results
+
+                track = stack_results([f.holistic or HolisticResult() for f in batch],
+                                      source.image_size)
+                body = solver.solve_track(track, camera)
+                rows, body_valid = body.rows, body.valid
+                rows[:, drop] = 0.0
+            if "face" in parts and body_valid is not None:
+                # the head's world orientation stays the face's, under the body's neck
+                from mocapnet_total.body_bridge.solver import put_face_on_body
+
+                rows = put_face_on_body(rows, face.values, list(fc.channel_names), arm,
+                                        body_valid=body_valid)
+            elif "face" in parts:
                 rows[:, face_cols] = face.values
             if bvh is not None:
                 bvh.write(rows)
@@ -147,6 +164,21 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
             bar.update(len(batch))
     summary.seconds = time.perf_counter() - start
     return summary
+
+
+def _body_solver(arm: Armature, parts: tuple[str, ...], source: FrameSource,
+                 camera: Camera | None) -> tuple[object | None, list[int]]:
+    """The body/hands solver when an RGB source runs Holistic and the parts want it."""
+    if not ({"body", "hands"} & set(parts)) or source.kind == "landmarks":
+        return None, []
+    from mocapnet_total.body_bridge.solver import BodySolver, body_channels, hand_channels
+
+    fingers = [arm.channel_index(c) for c in hand_channels(arm)]
+    body_only = [arm.channel_index(c) for c in body_channels(arm)
+                 if c not in set(hand_channels(arm))]
+    drop = (fingers if "hands" not in parts else []) + \
+        (body_only if "body" not in parts else [])
+    return BodySolver(camera=camera), drop
 
 
 def _extra(face: FaceBatch, i: int) -> dict:

@@ -57,7 +57,7 @@ RIGHT_AND_CENTRE = {
     "tongue05.r": ("tongue01", [-0.9, -3.7, -3.8]),
     "__levator02.r": ("head", [-1.5, -0.5, -3.0]),
     "levator02.r": ("__levator02.r", [-1.5, -0.5, -3.0]),
-    "levator03.r": ("levator02.r", [-1.2, -0.8, -2.5]),  # smile pivot, beside the nostril
+    "levator03.r": ("levator02.r", [-0.3, -3.3, -2.5]),  # level with the corner: lifts it
     "levator04.r": ("levator03.r", [-1.9, -2.0, -2.4]),
     "levator05.r": ("levator04.r", [-2.5, -2.9, -3.2]),
     "__special01": ("head", [0.0, -2.0, -3.0]),
@@ -82,14 +82,19 @@ RIGHT_AND_CENTRE = {
     "__temporalis02.r": ("head", [-5.0, -1.0, -6.0]),
     "temporalis02.r": ("__temporalis02.r", [-5.0, -1.0, -6.0]),
     "risorius02.r": ("temporalis02.r", [-3.5, -1.0, -4.0]),
-    "risorius03.r": ("risorius02.r", [-3.0, 0.0, -3.7]),  # above the corner: stretch
+    "risorius03.r": ("risorius02.r", [-2.9, 0.5, -3.7]),  # above the corner: pulls it sideways
 }
 
 # Skinning weights of the subject's right half and the midline (0-based IBUG index →
 # {joint: weight}); the rest of each point's weight stays on "head". Joints in a chain
 # carry their parents' motion, so a point on oris07.r also follows oris06.r and the jaw.
 _JAW_LINE = {0: 0.0, 1: 0.05, 2: 0.15, 3: 0.35, 4: 0.6, 5: 0.8, 6: 0.95, 7: 1.0, 8: 1.0}
-_CORNER = {"oris07.r": 0.25, "oris03.r": 0.2, "levator03.r": 0.25, "risorius03.r": 0.3}
+# Mouth: each estimated channel moves its own points (or, at the corners, its own
+# direction), so the channels stay separable in 2D under noise: levator03 lifts the
+# corner, risorius03 pulls it sideways, oris04 / oris06 turn the lip sides, oris05 /
+# oris01 the lip centres, the jaw everything below. oris03 and oris07 (MocapNET's corner
+# bones) carry no weight: in 2D their motion would be a mix of the others'.
+_CORNER = {"levator03.r": 0.45, "risorius03.r": 0.35, "jaw": 0.2}
 RIGHT_WEIGHTS: dict[int, dict[str, float]] = {
     **{i: ({"jaw": w} if w else {}) for i, w in _JAW_LINE.items()},
     **{i: {"oculi01.r": 1.0} for i in range(17, 22)},
@@ -103,17 +108,18 @@ RIGHT_WEIGHTS: dict[int, dict[str, float]] = {
     68: {"eye.r": 1.0},
     48: _CORNER,
     60: _CORNER,
-    49: {"oris03.r": 0.6, "levator03.r": 0.3},
-    50: {"oris04.r": 0.6, "levator03.r": 0.15, "oris05": 0.2},
+    49: {"oris04.r": 0.8},
+    50: {"oris04.r": 0.6, "oris05": 0.2},
+    61: {"oris04.r": 0.6, "oris05": 0.3},
     51: {"oris05": 0.8, "oris04.r": 0.1},  # midline: 0.1 from each side
-    61: {"oris04.r": 0.6, "oris05": 0.3, "levator03.r": 0.1},
     62: {"oris05": 0.8, "oris04.r": 0.1},
-    59: {"oris07.r": 0.85, "risorius03.r": 0.1},
-    58: {"oris06.r": 0.7, "oris01": 0.3},
+    59: {"oris06.r": 0.8},
+    58: {"oris06.r": 0.6, "oris01": 0.3},
+    67: {"oris06.r": 0.6, "oris01": 0.3},
     57: {"oris01": 1.0},
-    67: {"oris06.r": 0.7, "oris01": 0.3},
     66: {"oris01": 1.0},
 }
+
 
 def mirror_name(name: str) -> str:
     if name.endswith(".r"):

@@ -455,9 +455,10 @@ def test_blocks_join_seamlessly(faces, monkeypatch):
 def test_flatten_is_row_major(faces):
     d = D.ensrm(faces[:4], MOUTH)
     flat = d.flat()
-    assert flat.shape == (4, 22 * 22) and flat.dtype == np.float32
-    np.testing.assert_array_equal(flat[:, 3 * 22 + 5], d.matrix[:, 3, 5])
-    assert D.flatten(d.matrix[0]).shape == (22 * 22,)
+    k = MOUTH.size
+    assert flat.shape == (4, k * k) and flat.dtype == np.float32
+    np.testing.assert_array_equal(flat[:, 3 * k + 5], d.matrix[:, 3, 5])
+    assert D.flatten(d.matrix[0]).shape == (k * k,)
 
 
 def test_empty_batch():
@@ -477,7 +478,7 @@ def test_bad_input_is_rejected():
 # ---------------------------------------------------------------------- regions
 def test_region_tables():
     assert set(REGIONS) == {"reye", "mouth", "head"}
-    assert REYE.size == 18 and MOUTH.size == 22
+    assert REYE.size == 18 and MOUTH.size == 24
     assert REYE.root == lm.NOSE_BASE and MOUTH.root == lm.CHIN and HEAD.root == lm.NOSE_BASE
     assert lm.NAMES[REYE.entries[0]] == "head_nostrills_2"
     assert REYE.names[7:11] == ("head_reye+(-0.015,-0.026)", "head_reye",
@@ -487,7 +488,8 @@ def test_region_tables():
     assert REYE.names[13:] == tuple(f"head_reyebrow_{i}" for i in range(5))
     assert len(REYE.inputs) == 15                # the paper's "15" real points
     assert MOUTH.names[2:14] == tuple(f"head_outmouth_{i}" for i in range(12))
-    assert MOUTH.names[14:] == tuple(f"head_inmouth_{i}" for i in range(8))
+    assert MOUTH.names[14:22] == tuple(f"head_inmouth_{i}" for i in range(8))
+    assert MOUTH.names[22:] == ("head_nostrills_0", "head_nostrills_4")
     assert sorted(lm.MIRROR[sorted(HEAD.inputs)]) == sorted(HEAD.inputs)
     # the eye region reads nothing from the left eye, brow or pupil
     left = {*lm.LEFT_EYE, *lm.LEFT_BROW, lm.LEFT_PUPIL}

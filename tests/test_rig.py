@@ -32,7 +32,7 @@ def test_zero_parameters_reproduce_the_rest_shape() -> None:
     np.testing.assert_allclose(basis.points_for(np.zeros((1, K)), RIG)[0], RIG.points)
 
 
-@pytest.mark.parametrize("spec", [c for c in ch.EXPRESSION], ids=lambda c: c.name)
+@pytest.mark.parametrize("spec", list(ch.EXPRESSION), ids=lambda c: c.name)
 def test_each_channel_moves_only_the_landmarks_its_table_says(spec: ch.ChannelSpec) -> None:
     i = RIG.channels.index(spec)
     values = np.zeros((2, C))
@@ -96,8 +96,8 @@ def test_positive_directions_match_the_table() -> None:
     assert moved("eye.r_Xrotation")[68, 1] > 1  # looks down
     assert moved("orbicularis03.r_Xrotation")[37, 1] > 0.5  # upper lid lowers
     assert moved("oculi02.l_Xrotation")[24, 1] > 1  # brow lowers
-    d = moved("levator03.l_Zrotation")
-    assert d[54, 1] < -0.5 and d[54, 0] > 0  # left corner up and out: a smile
+    assert moved("levator03.l_Zrotation")[54, 1] < -0.5  # left corner up: a smile
+    assert moved("levator03.r_Zrotation")[48, 1] > 0.5  # right corner down
     assert moved("risorius03.r_Zrotation")[48, 0] > 0.5  # right corner towards the centre
 
 

@@ -25,14 +25,27 @@ from typing import Literal
 import numpy as np
 
 from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, default_camera
-from mocapnet_total.errors import InputError
+from mocapnet_total.errors import InputError, MocapnetError
 from mocapnet_total.face import channels as ch
 from mocapnet_total.face.descriptor import MAX_MISSING, ensrm, ensrm_left_eye
 from mocapnet_total.face.ensemble import RegionModel, load_region
-from mocapnet_total.face.head_pose import head_rotation_from_neck1, hip_position, solve_translation
-from mocapnet_total.face.rig import eye_directions, load_rig, pose_points
-from mocapnet_total.face.tasks import TASKS, left_eye_channels, mirror_signs
-from mocapnet_total.landmarks import N_FACE, N_IBUG
+from mocapnet_total.face.head_pose import (
+    face_centre,
+    head_rotation_from_neck1,
+    hip_position,
+    neck1_from_head_rotation,
+    solve_translation,
+    viewing_rotation,
+)
+from mocapnet_total.face.rig import eye_directions, load_rig
+from mocapnet_total.face.tasks import (
+    HEAD_TARGET,
+    TASKS,
+    centre_points,
+    left_eye_channels,
+    mirror_signs,
+)
+from mocapnet_total.landmarks import N_FACE
 from mocapnet_total.smoothing import OneEuro, OneEuroConfig
 
 REGION_NAMES = ("head", "reye", "leye", "mouth")
@@ -87,21 +100,36 @@ class FaceCapture:
     an earlier frame (video), "neutral" sets its channels to 0. ``eyes_together`` fills
     an occluded eye from the visible one (gaze copied, lids and brows mirrored).
     ``smoothing`` (a One Euro config) filters channels over time; off by default.
+    ``refine`` > 0 runs that many least-squares evaluations of the rig (pose, every
+    channel and the identity) from the network's answer on each frame whose head region
+    ran: far more accurate head pose (the identity is estimated, not assumed), at
+    ~0.1 s a frame instead of ~1 ms — for offline work (see the README's numbers).
     State (held values, filter) carries from call to call; ``reset()`` clears it.
     """
 
     def __init__(self, models_dir: str | None = None, threshold: float = 0.4,
                  max_missing: float = MAX_MISSING, policy: Policy = "hold",
                  eyes_together: bool = False, smoothing: OneEuroConfig | None = None,
-                 threads: int = 1) -> None:
+                 threads: int = 1, refine: int = 0) -> None:
         if policy not in ("hold", "neutral"):
             raise InputError(f"policy must be 'hold' or 'neutral', got {policy!r}")
         if not 0.0 <= threshold <= 1.0:
             raise InputError(f"threshold must lie in [0, 1], got {threshold!r}")
         self.threshold, self.max_missing = float(threshold), float(max_missing)
         self.policy, self.eyes_together = policy, eyes_together
+        self.refine = int(refine)
         self.models: dict[str, RegionModel] = {
             name: load_region(name, models_dir, threads) for name in TASKS}
+        for name, model in self.models.items():
+            size = model.card.get("descriptor", {}).get("size")
+            stale_head = name == "head" and model.card.get("target") != HEAD_TARGET
+            if model.channels != TASKS[name].channels or size != TASKS[name].region.size \
+                    or stale_head:
+                raise MocapnetError(f"the '{name}' model was trained for {size} region entries "
+                                    f"and channels {', '.join(model.channels)}; this "
+                                    f"version's '{name}' region has {TASKS[name].region.size} "
+                                    f"entries and {', '.join(TASKS[name].channels)}: retrain "
+                                    f"it with 'mocapnet-total train --region {name}'")
         self.rig = load_rig()
         self.channel_names = ch.NAMES
         self._col = {n: i for i, n in enumerate(self.channel_names)}
@@ -112,6 +140,10 @@ class FaceCapture:
             "head": [self._col[f"neck1_{a}rotation"] for a in "ZXY"],
         }
         self._rig_cols = [self._col[c.name] for c in self.rig.channels]
+        self._rigid = np.array(sorted(TASKS["head"].region.inputs))
+        self._centre = centre_points()
+        self._rigid_model = ((self.rig.points[self._rigid] - self.rig.head_origin)
+                             @ CAMERA_FROM_BVH.T / 100.0)
         self._smoothing = None if smoothing is None else OneEuro(smoothing)
         self.reset()
 
@@ -158,6 +190,11 @@ class FaceCapture:
             out[usable] = model.predict(d.flat()[usable])
             if region == "leye":
                 out *= mirror_signs()
+            if region == "head" and usable.any():  # relative to the viewing ray → camera
+                ray = viewing_rotation(face_centre(pts[usable], self._centre, self.threshold),
+                                       intr[usable])
+                out[usable] = neck1_from_head_rotation(
+                    ray @ head_rotation_from_neck1(out[usable]))
             matrix = d.matrix.copy()
             matrix[~usable] = 0.0
             descriptors[region] = matrix
@@ -174,9 +211,11 @@ class FaceCapture:
             times = (np.arange(n, dtype=float) / 30.0 if timestamps is None
                      else np.asarray(timestamps, dtype=float))
             values = self._smoothing.run(values, times)
-        # 7. head rotation, translation, gaze, hip positions
+        # 7. head rotation, translation (and the optional refinement), gaze, hip positions
         rotation = head_rotation_from_neck1(values[:, self._out_cols["head"]])
-        translation = self._translation(pts, values, rotation, intr, status["head"])
+        translation = self._translation(pts, rotation, intr)
+        if self.refine > 0:
+            self._refine(pts, values, rotation, translation, intr, status["head"] == "ok")
         values[:, [self._col[f"hip_{a}position"] for a in "XYZ"]] = \
             hip_position(rotation, translation)
         gaze_local = eye_directions(self.rig, values[:, self._rig_cols]) @ CAMERA_FROM_BVH.T
@@ -244,13 +283,32 @@ class FaceCapture:
         if status[-1] != "neutral":
             self._last[region] = values[-1, cols].copy()
 
-    def _translation(self, pts: np.ndarray, values: np.ndarray, rotation: np.ndarray,
-                     intr: np.ndarray, head_status: np.ndarray) -> np.ndarray:
-        """Least-squares translation of the posed rig (mean identity), rotation fixed."""
-        posed = pose_points(self.rig, values[:, self._rig_cols])[:, :N_IBUG]
-        model = (posed - self.rig.head_origin) @ CAMERA_FROM_BVH.T / 100.0
-        visible = pts[:, :N_IBUG, 2] >= self.threshold
-        pixels = np.where(visible[..., None], pts[:, :N_IBUG, :2], 0.0)
+    def _refine(self, pts: np.ndarray, values: np.ndarray, rotation: np.ndarray,
+                translation: np.ndarray, intr: np.ndarray, ran: np.ndarray) -> None:
+        """Rig least squares from the network's answer, in place, frame by frame."""
+        from mocapnet_total.face.fit import fit_face, initial_params
+
+        for i in np.flatnonzero(ran):
+            start = initial_params(self.rig, values[i, self._rig_cols], rotation[i],
+                                   translation[i])
+            fit = fit_face(pts[i], Camera(*intr[i]), self.rig, initial=start,
+                           max_nfev=self.refine)
+            for name, v in fit.channels.items():
+                values[i, self._col[name]] = v
+            rotation[i], translation[i] = fit.head_rotation, fit.head_translation
+            values[i, self._out_cols["head"]] = neck1_from_head_rotation(rotation[i][None])[0]
+
+    def _translation(self, pts: np.ndarray, rotation: np.ndarray, intr: np.ndarray
+                     ) -> np.ndarray:
+        """Least-squares translation of the mean face's rigid points, rotation fixed.
+
+        The head region's points (nose, eye corners, upper jaw line) barely move with
+        expression, so the rest shape serves and no posing is needed per frame.
+        """
+        idx = self._rigid
+        visible = pts[:, idx, 2] >= self.threshold
+        pixels = np.where(visible[..., None], pts[:, idx, :2], 0.0)
+        model = np.broadcast_to(self._rigid_model, (len(pts), len(idx), 3))
         enough = visible.sum(axis=1) >= 4
         t = np.empty((len(pts), 3))
         if enough.any():

@@ -47,6 +47,15 @@ def outer_eye_distance(points: np.ndarray) -> np.ndarray:
     return np.linalg.norm(p[..., RIGHT_EYE_OUTER, :2] - p[..., LEFT_EYE_OUTER, :2], axis=-1)
 
 
+def initial_params(rig: Rig, values: np.ndarray, head_rotation: np.ndarray,
+                   head_translation: np.ndarray) -> np.ndarray:
+    """A fit's start from a pose and expression channel values (in ``rig.channels`` order),
+    with the mean identity: how the network's output seeds the refinement."""
+    free = _free_channels(rig)
+    rotvec = Rotation.from_matrix(head_rotation).as_rotvec()
+    return np.r_[rotvec, head_translation, values[free], np.zeros(len(FIT_IDENTITY))]
+
+
 def _free_channels(rig: Rig) -> np.ndarray:
     return np.array([i for i, c in enumerate(rig.channels) if c.estimated])
 
@@ -75,7 +84,7 @@ def render(rig: Rig, params: np.ndarray, camera: np.ndarray, free: np.ndarray,
 
 def fit_face(points: np.ndarray, camera: Camera, rig: Rig | None = None,
              identity: bool = True, prior: float = 0.02,
-             initial: np.ndarray | None = None) -> FitResult:
+             initial: np.ndarray | None = None, max_nfev: int = 200) -> FitResult:
     """Least-squares fit of pose, expression and identity to one face's 70 points.
 
     ``points`` (70, 3) is ``[x_px, y_px, confidence]``; points under the confidence
@@ -119,7 +128,7 @@ def fit_face(points: np.ndarray, camera: Camera, rig: Rig | None = None,
         return ((residuals_batch(xs) - fun(x)[None]) / step[:, None]).T
 
     res = least_squares(fun, x0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
-                        max_nfev=200)
+                        max_nfev=max_nfev)
     x = res.x
     px = render(rig, x, cam, free, identity)[0]
     values = np.zeros(len(rig.channels))

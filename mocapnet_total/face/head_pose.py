@@ -32,6 +32,38 @@ def neck1_from_head_rotation(rotation: np.ndarray) -> np.ndarray:
     return matrix_to_euler(CAMERA_FROM_BVH @ rotation @ CAMERA_FROM_BVH, NECK1_ORDER)
 
 
+def face_centre(points: np.ndarray, idx: np.ndarray, threshold: float = 0.4) -> np.ndarray:
+    """Pixel (N, 2) at the middle of a face: mean of its visible points ``idx``.
+
+    Falls back to the mean of whatever is visible, then to (0, 0) for an empty frame
+    (whose ray is then meaningless but finite)."""
+    p = points[:, idx]
+    vis = (p[..., 2] >= threshold).astype(float)
+    n = vis.sum(axis=1, keepdims=True)
+    centre = (p[..., :2] * vis[..., None]).sum(axis=1) / np.maximum(n, 1)
+    return np.where(n > 0, centre, 0.0)
+
+
+def viewing_rotation(pixels: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
+    """Rotation (N, 3, 3) turning the optical axis onto the ray through ``pixels`` (N, 2).
+
+    The eNSRM ignores where the face is in the image, but under perspective a face off
+    the image centre is seen from the side: what the head network can read is the
+    rotation relative to its viewing ray. Head rotation in the camera = this · that.
+    """
+    fx, fy, cx, cy = (intrinsics[:, i] for i in range(4))
+    d = np.stack([(pixels[:, 0] - cx) / fx, (pixels[:, 1] - cy) / fy, np.ones(len(pixels))], 1)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    axis = np.stack([-d[:, 1], d[:, 0], np.zeros(len(d))], 1)  # z × d
+    s = np.linalg.norm(axis, axis=1)
+    c = d[:, 2]
+    k = np.divide(axis, s[:, None], out=np.zeros_like(axis), where=s[:, None] > 1e-12)
+    kx = np.zeros((len(d), 3, 3))
+    kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    kx = kx - kx.transpose(0, 2, 1)
+    return np.eye(3) + s[:, None, None] * kx + (1 - c)[:, None, None] * (kx @ kx)
+
+
 def solve_translation(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
                       rotation: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
     """Translation (N, 3) in metres that best projects ``model`` onto ``pixels``.
@@ -78,3 +110,55 @@ def hip_position(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
     world = CAMERA_FROM_BVH @ rotation @ CAMERA_FROM_BVH
     target = (translation @ CAMERA_FROM_BVH.T) * 100.0
     return target - neck1 - np.einsum("nij,j->ni", world, eyes - neck1)
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    z = np.zeros(v.shape[:-1])
+    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
+                     np.stack([v[..., 2], z, -v[..., 0]], -1),
+                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
+
+
+def refine_pose(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
+                rotation: np.ndarray, translation: np.ndarray, intrinsics: np.ndarray,
+                iterations: int = 4, damping: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+    """A few Gauss-Newton steps of the rigid reprojection error, from a starting pose.
+
+    ``model`` (P, 3) head-frame points in metres, ``pixels`` (N, P, 2), ``visible``
+    (N, P), ``rotation`` (N, 3, 3), ``translation`` (N, 3), ``intrinsics`` (N, 4). The
+    update is R ← exp([ω]×)·R, t ← t + δ, with the analytic Jacobian; vectorised over
+    frames. Frames with fewer than four visible points keep their start.
+    """
+    r = rotation.copy()
+    t = translation.copy()
+    fx, fy, cx, cy = (intrinsics[:, i, None] for i in range(4))
+    w = visible.astype(float)
+    ok = visible.sum(axis=1) >= 4
+    eye6 = np.eye(6) * damping
+    for _ in range(iterations):
+        rp = np.einsum("nij,pj->npi", r, model)  # (N, P, 3)
+        x = rp + t[:, None, :]
+        z = np.maximum(x[..., 2], 1e-6)
+        u = fx * x[..., 0] / z + cx
+        v = fy * x[..., 1] / z + cy
+        res = np.concatenate([u - pixels[..., 0], v - pixels[..., 1]], axis=1)  # (N, 2P)
+        du = np.stack([fx / z, np.zeros_like(z), -fx * x[..., 0] / z**2], -1)  # (N, P, 3)
+        dv = np.stack([np.zeros_like(z), fy / z, -fy * x[..., 1] / z**2], -1)
+        dxdw = -_skew(rp)  # (N, P, 3, 3): dX/dω
+        ju = np.concatenate([np.einsum("npk,npkj->npj", du, dxdw), du], -1)  # (N, P, 6)
+        jv = np.concatenate([np.einsum("npk,npkj->npj", dv, dxdw), dv], -1)
+        jac = np.concatenate([ju, jv], axis=1)  # (N, 2P, 6)
+        ww = np.concatenate([w, w], axis=1)
+        jtj = np.einsum("nki,nk,nkj->nij", jac, ww, jac) + eye6
+        jtr = np.einsum("nki,nk,nk->ni", jac, ww, res)
+        step = -np.linalg.solve(jtj, jtr[..., None])[..., 0]
+        step[~ok] = 0.0
+        omega, delta = step[:, :3], step[:, 3:]
+        angle = np.linalg.norm(omega, axis=1, keepdims=True)
+        axis = np.divide(omega, angle, out=np.zeros_like(omega), where=angle > 1e-12)
+        k = _skew(axis)
+        s, c = np.sin(angle)[..., None], np.cos(angle)[..., None]
+        exp = np.eye(3) + s * k + (1 - c) * (k @ k)
+        r = exp @ r
+        t = t + delta
+    return r, t

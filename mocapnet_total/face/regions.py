@@ -205,8 +205,12 @@ MOUTH = Region(
     # chin, nose base, 12 outer and 8 inner lip points = 22 entries. The paper's "21×21"
     # does not add up with the items it lists (2 + 12 + 8), MocapNET's list (interop doc)
     # has the same 22, and every lip point carries expression: dropping one would be an
-    # arbitrary, asymmetric choice. 22×22 it is.
-    entries=(lm.CHIN, lm.NOSE_BASE, *lm.OUTER_MOUTH, *lm.INNER_MOUTH),
+    # arbitrary, asymmetric choice. Plus the two outer nostril points (IBUG 32, 36): the
+    # nose channels (levator06, in this region's ensemble) move nothing else, so without
+    # them the mouth network could not see a sniff at all (measured: held-out R² 0.01
+    # with 22 entries). 24×24.
+    entries=(lm.CHIN, lm.NOSE_BASE, *lm.OUTER_MOUTH, *lm.INNER_MOUTH,
+             lm.NOSTRILS[0], lm.NOSTRILS[-1]),
     root=lm.CHIN,
     # Paper: "chin → nose as matrix alignment": the chin → nose-base vector points up.
     alignment=Alignment(origin=lm.CHIN, target=lm.NOSE_BASE, direction=(0.0, -1.0)),

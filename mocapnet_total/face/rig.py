@@ -85,16 +85,19 @@ def rig_from_dict(data: dict) -> Rig:
 # Posing (pure functions over arrays; leading dimension N = samples or frames)
 # --------------------------------------------------------------------------------------
 
-def local_rotations(rig: Rig, values: np.ndarray) -> dict[int, np.ndarray]:
+def local_rotations(rig: Rig, values: np.ndarray,
+                    joints: set[int] | None = None) -> dict[int, np.ndarray]:
     """Rotation (N, 3, 3) of every joint that a channel drives, from channel values.
 
     ``values`` is (N, C) in the order of ``rig.channels``; a joint's channels compose in
-    the armature's order (Z · X · Y), as BVH forward kinematics does.
+    the armature's order (Z · X · Y), as BVH forward kinematics does. ``joints`` limits
+    the work to those joints.
     """
     by_joint: dict[int, dict[str, np.ndarray]] = {}
     for c, spec in enumerate(rig.channels):
-        if spec.is_rotation:
-            by_joint.setdefault(int(rig.channel_joint[c]), {})[spec.kind[0]] = values[:, c]
+        j = int(rig.channel_joint[c])
+        if spec.is_rotation and (joints is None or j in joints):
+            by_joint.setdefault(j, {})[spec.kind[0]] = values[:, c]
     out = {}
     for j, axes in by_joint.items():
         r = None
@@ -161,7 +164,7 @@ def _apply(r: np.ndarray, v: np.ndarray) -> np.ndarray:
 def eye_directions(rig: Rig, values: np.ndarray) -> np.ndarray:
     """Gaze directions (N, 2, 3) in head-local axes, [right, left]: eyes' rotated +z."""
     values = np.atleast_2d(np.asarray(values, dtype=float))
-    rot = local_rotations(rig, values)
+    rot = local_rotations(rig, values, set(rig.eye_centres))
     out = np.zeros((values.shape[0], 2, 3))
     for k, j in enumerate(rig.eye_centres):
         r = rot.get(j)

@@ -53,6 +53,16 @@ TASKS: dict[str, Task] = {
 """The left eye has no task: it runs "reye" on the mirrored face."""
 
 
+HEAD_TARGET = "relative_to_viewing_ray"
+"""The head network's output: head rotation relative to the ray through the face centre
+(what a translation-invariant descriptor can see), composed with that ray at run time."""
+
+
+def centre_points() -> np.ndarray:
+    """Points whose visible mean is the face centre for the viewing ray (rigid ones)."""
+    return np.array(sorted(TASKS["head"].region.inputs))
+
+
 def left_eye_channels() -> tuple[str, ...]:
     """The left-eye channels, in the order of the right-eye task's outputs."""
     return tuple(ch.BY_NAME[n].mirror_name for n in TASKS["reye"].channels)

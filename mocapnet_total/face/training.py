@@ -28,12 +28,15 @@ from torch import nn
 from tqdm import tqdm
 
 from mocapnet_total.face.descriptor import ensrm, ensrm_left_eye
+from mocapnet_total.face.head_pose import face_centre, neck1_from_head_rotation, viewing_rotation
 from mocapnet_total.face.sampling import SampleConfig, generate
 from mocapnet_total.face.tasks import (
     DESCRIPTOR_VARIANT,
+    HEAD_TARGET,
     TASKS,
     Task,
     TrainConfig,
+    centre_points,
     left_eye_channels,
 )
 
@@ -90,7 +93,9 @@ def make_data(task: Task, n: int, seed: int, config: SampleConfig | None = None,
     sobol_region = "reye" if task.name == "reye" else task.name
     s = generate(n, region=sobol_region, seed=seed, config=config)
     if task.name == "head":
-        y = s.neck1_rotation.astype(np.float32)
+        ray = viewing_rotation(face_centre(s.points, centre_points()), s.camera)
+        local = np.einsum("nji,njk->nik", ray, s.head_rotation.astype(float))
+        y = neck1_from_head_rotation(local).astype(np.float32)
     else:
         cols = [s.channel_names.index(c) for c in task.channels]
         y = s.values[:, cols]
@@ -112,6 +117,28 @@ def r2_scores(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
     ss_res = ((pred - truth) ** 2).sum(axis=0)
     ss_tot = ((truth - truth.mean(axis=0)) ** 2).sum(axis=0)
     return 1.0 - ss_res / np.maximum(ss_tot, 1e-12)
+
+
+def held_out_scores(task: Task, predict, seed: int, n: int,
+                    variant: str = DESCRIPTOR_VARIANT) -> dict:
+    """R² and MAE per channel on held-out faces, with detector noise and without.
+
+    ``predict`` maps (M, K·K) descriptors to (M, C) degrees (torch or onnxruntime). The
+    noise-free scores show what the model learnt; the gap to the noisy ones is what
+    1.5 % of d_outer of 2D noise costs (for gaze: ~6° per axis on a 1.2 cm eyeball).
+    """
+    out: dict = {}
+    for key, noise in (("", HELD_OUT_NOISE), ("_noise_free", 0.0)):
+        cfg = SampleConfig(noise=(noise, noise))
+        x, y = make_data(task, n, seed, cfg, variant=variant)
+        pred = predict(x)
+        r2 = r2_scores(pred, y)
+        mae = np.abs(pred - y).mean(axis=0)
+        out["r2" + key] = {c: round(float(v), 4) for c, v in zip(task.channels, r2, strict=True)}
+        out["mae_degrees" + key] = {c: round(float(v), 3)
+                                    for c, v in zip(task.channels, mae, strict=True)}
+        out["held_out_rows" + key] = len(x)
+    return out
 
 
 def train(task_name: str, config: TrainConfig, out_dir: Path | None = None,
@@ -168,23 +195,27 @@ def train(task_name: str, config: TrainConfig, out_dir: Path | None = None,
     if best_state is not None:
         model.load_state_dict(best_state)
     model.eval()
-    with torch.no_grad():
-        pred = task.denormalise(model(xvt).cpu().numpy())
-    r2 = r2_scores(pred, yv)
-    mae = np.abs(pred - yv).mean(axis=0)
+
+    def predict(x: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return task.denormalise(model(torch.from_numpy(x).to(device)).cpu().numpy())
+
+    scores = held_out_scores(task, predict, config.seed + HELD_OUT_SEED_OFFSET,
+                             config.held_out, config.variant)
     train_seconds = time.perf_counter() - t0
     card = {
         "region": task_name,
         "descriptor": {"region": task.region.name, "size": task.region.size,
                        "variant": config.variant, "threshold": 0.4},
         "input": "ensrm", "output": "channels",
+        **({"target": HEAD_TARGET} if task_name == "head" else {}),
         "channels": list(task.channels),
         "units": "degrees",
         "ranges": {c: [float(lo), float(hi)] for c, lo, hi in
                    zip(task.channels, task.lo, task.hi, strict=True)},
-        "r2": {c: round(float(v), 4) for c, v in zip(task.channels, r2, strict=True)},
-        "mae_degrees": {c: round(float(v), 3) for c, v in zip(task.channels, mae, strict=True)},
-        "held_out": {"samples": len(xv), "seed": config.seed + HELD_OUT_SEED_OFFSET,
+        **scores,
+        "held_out": {"samples": len(xv), "requested": config.held_out,
+                     "seed": config.seed + HELD_OUT_SEED_OFFSET,
                      "noise_fraction_of_d_outer": HELD_OUT_NOISE,
                      "identities": "drawn from another seed: none seen in training"},
         "samples": len(x),

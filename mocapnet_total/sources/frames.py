@@ -10,11 +10,15 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mocapnet_total.errors import InputError
 from mocapnet_total.landmarks import empty_face
+
+if TYPE_CHECKING:
+    from mocapnet_total.sources.holistic import HolisticResult
 
 VIDEO_SUFFIXES = (".mp4", ".mov", ".avi", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv")
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".ppm", ".tif", ".tiff", ".webp")
@@ -28,6 +32,7 @@ class Frame:
     face: np.ndarray  # (70, 3)
     image: np.ndarray | None = None  # BGR, RGB sources only
     face478: np.ndarray | None = None
+    holistic: HolisticResult | None = None  # body and hands, when Holistic ran
 
 
 @dataclass
@@ -65,8 +70,12 @@ def kind_of(path: str) -> str:
 
 
 def open_source(path: str, image_size: tuple[int, int] | None = None,
-                fps: float | None = None) -> FrameSource:
-    """Open any supported input by what its path names."""
+                fps: float | None = None, holistic: bool = False) -> FrameSource:
+    """Open any supported input by what its path names.
+
+    ``holistic``: RGB sources run MediaPipe Holistic (face, body, hands; hands over the
+    face mark the covered face points occluded) instead of FaceMesh (face only, faster).
+    """
     kind = kind_of(path)
     if kind != "webcam" and not Path(path).exists():
         raise InputError("no such file or folder", path)
@@ -74,7 +83,7 @@ def open_source(path: str, image_size: tuple[int, int] | None = None,
         return _landmark_source(path, image_size, fps)
     from mocapnet_total.sources import rgb  # needs the rgb extra (mediapipe)
 
-    return rgb.open_rgb(path, kind, fps)
+    return rgb.open_rgb(path, kind, fps, holistic=holistic)
 
 
 def _landmark_source(path: str, image_size: tuple[int, int] | None,

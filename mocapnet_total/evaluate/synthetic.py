@@ -1,0 +1,159 @@
+"""Held-out synthetic faces: head pose, gaze and channel errors against ground truth.
+
+Faces come from the sample engine with a seed no model was trained on (so identities are
+unseen), at fixed detector noise levels (fractions of d_outer). The baseline is
+``cv2.solvePnP`` (SQPnP) of the same 2D points with the rig's 68-point mean face, the
+classic geometric answer. Head-pose error is the angle of R_predᵀ·R_true; gaze error
+the angle between predicted and true gaze vectors; channel errors are absolute degrees.
+"""
+
+from __future__ import annotations
+
+import time
+
+import cv2
+import numpy as np
+
+from mocapnet_total.camera import CAMERA_FROM_BVH
+from mocapnet_total.face.capture import FaceCapture
+from mocapnet_total.face.channels import BY_NAME
+from mocapnet_total.face.rig import load_rig
+from mocapnet_total.face.sampling import REGION_POINTS, SampleConfig, Samples, generate
+
+EVAL_SEED = 777_777
+NOISE_LEVELS = (0.0, 0.01, 0.015, 0.02, 0.04)
+YAW_BINS = ((0, 15), (15, 30), (30, 45), (45, 60))
+
+
+def rotation_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle (deg) of aᵀ·b for rotation stacks (N, 3, 3)."""
+    r = np.einsum("nji,njk->nik", a, b)
+    cos = (np.trace(r, axis1=1, axis2=2) - 1.0) / 2.0
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def vector_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    cos = (a * b).sum(-1) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1))
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def pnp_head_rotation(samples: Samples, visible: np.ndarray | None = None) -> np.ndarray:
+    """The baseline: SQPnP of each face's visible IBUG points with the mean face."""
+    rig = load_rig()
+    model = ((rig.points[:68] - rig.head_origin) @ CAMERA_FROM_BVH.T / 100.0).astype(np.float64)
+    out = np.empty((len(samples), 3, 3))
+    for i in range(len(samples)):
+        idx = np.arange(68) if visible is None else np.flatnonzero(visible[i, :68])
+        fx, fy, cx, cy = samples.camera[i].astype(float)
+        k = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
+        ok, rvec, _ = cv2.solvePnP(model[idx], samples.points[i, idx, :2].astype(np.float64),
+                                   k, None, flags=cv2.SOLVEPNP_SQPNP)
+        out[i] = cv2.Rodrigues(rvec)[0] if ok else np.eye(3)
+    return out
+
+
+def _config(noise: float) -> SampleConfig:
+    return SampleConfig(yaw=(-60, 60), pitch=(-30, 30), roll=(-20, 20), noise=(noise, noise),
+                        point_dropout=0.0, region_occlusion=0.0)
+
+
+def _run(fc: FaceCapture, s: Samples) -> tuple[object, float]:
+    """FaceCapture on each sample with its own camera; frames are independent stills."""
+    fc.reset()
+    start = time.perf_counter()
+    out = []
+    sizes = np.unique(np.c_[s.image_size, s.camera], axis=0)
+    order = np.empty(len(s), dtype=int)
+    pos = 0
+    for row in sizes:  # one batch per camera, then back to sample order
+        idx = np.flatnonzero((np.c_[s.image_size, s.camera] == row).all(axis=1))
+        out.append(fc.process_batch(s.points[idx].astype(float), tuple(row[:2]), tuple(row[2:])))
+        order[idx] = np.arange(pos, pos + len(idx))
+        pos += len(idx)
+    elapsed = time.perf_counter() - start
+    cat = {k: np.concatenate([getattr(b, k) for b in out])[order]
+           for k in ("values", "head_rotation", "head_translation")}
+    gaze = {side: np.concatenate([b.gaze[side] for b in out])[order] for side in ("right", "left")}
+    regions = {r: np.concatenate([b.regions[r] for b in out])[order] for r in out[0].regions}
+    return {"names": out[0].channel_names, **cat, "gaze": gaze, "regions": regions}, elapsed
+
+
+def evaluate_synthetic(n: int = 2000, fc: FaceCapture | None = None) -> dict:
+    """The report: per noise level, errors of FaceCapture and of the PnP baseline."""
+    fc = fc or FaceCapture(policy="neutral")
+    # Frames here are unrelated stills: give each its own camera batch, no holding.
+    report: dict = {"n": n, "seed": EVAL_SEED, "yaw": [-60, 60], "pitch": [-30, 30],
+                    "noise_levels": {}}
+    for noise in NOISE_LEVELS:
+        s = generate(n, seed=EVAL_SEED, config=_config(noise))
+        r, seconds = _run(fc, s)
+        names = list(r["names"])
+        head = rotation_angle(r["head_rotation"], s.head_rotation.astype(float))
+        pnp = rotation_angle(pnp_head_rotation(s), s.head_rotation.astype(float))
+        gaze_r = vector_angle(r["gaze"]["right"], s.gaze[:, 0])
+        gaze_l = vector_angle(r["gaze"]["left"], s.gaze[:, 1])
+        truth = {c: s.values[:, i] for i, c in enumerate(s.channel_names)}
+        mae = {c: float(np.abs(r["values"][:, names.index(c)] - truth[c]).mean())
+               for c in truth if c in names and BY_NAME[c].estimated}
+        yaw = np.abs(np.degrees(np.arcsin(np.clip(-s.head_rotation[:, 2, 0], -1, 1))))
+        report["noise_levels"][f"{noise:.3f}"] = {
+            "head_deg_mean": float(head.mean()), "head_deg_median": float(np.median(head)),
+            "pnp_head_deg_mean": float(pnp.mean()),
+            "pnp_head_deg_median": float(np.median(pnp)),
+            "gaze_deg_mean": float(np.r_[gaze_r, gaze_l].mean()),
+            "jaw_open_deg_mean": mae.get("jaw_Xrotation"),
+            "translation_mm_mean": float(np.linalg.norm(
+                r["head_translation"] - s.head_translation, axis=1).mean() * 1000),
+            "channel_mae_deg": {k: round(v, 3) for k, v in mae.items()},
+            "head_deg_by_yaw": {f"{a}-{b}": float(head[(yaw >= a) & (yaw < b)].mean())
+                                for a, b in YAW_BINS if ((yaw >= a) & (yaw < b)).any()},
+            "pnp_head_deg_by_yaw": {f"{a}-{b}": float(pnp[(yaw >= a) & (yaw < b)].mean())
+                                    for a, b in YAW_BINS if ((yaw >= a) & (yaw < b)).any()},
+            "frames_per_second": n / seconds,
+        }
+    report["occlusion"] = _occlusion(fc, n)
+    return report
+
+
+def _occlusion(fc: FaceCapture, n: int) -> dict:
+    """Each region masked in turn: the others' channels must not change at all."""
+    s = generate(n, seed=EVAL_SEED + 1, config=_config(0.015))
+    full, _ = _run(fc, s)
+    out = {}
+    for region, pts in REGION_POINTS.items():
+        masked = s.points.copy()
+        masked[:, pts, 2] = 0.0
+        sm = Samples(masked, s.clean, s.values, s.channel_names, s.head_rotation,
+                     s.head_translation, s.gaze, s.identity, s.camera, s.image_size, s.noise)
+        part, _ = _run(fc, sm)
+        names = list(full["names"])
+        other = [i for i, c in enumerate(names) if _region_of(c) not in (region, "head")]
+        visible = masked[..., 2] >= 0.4
+        head = rotation_angle(part["head_rotation"], s.head_rotation.astype(float))
+        pnp = rotation_angle(pnp_head_rotation(sm, visible), s.head_rotation.astype(float))
+        out[region] = {
+            "other_regions_max_change": float(np.abs(part["values"][:, other]
+                                                     - full["values"][:, other]).max()),
+            "head_deg_mean": float(head.mean()), "pnp_head_deg_mean": float(pnp.mean()),
+        }
+    return out
+
+
+def _region_of(channel: str) -> str:
+    return BY_NAME[channel].region
+
+
+def markdown(report: dict) -> str:
+    rows = ["| noise (d_outer) | head pose mean (°) | solvePnP mean (°) | gaze mean (°) | "
+            "jaw open MAE (°) | translation (mm) | frames/s |", "|---|---|---|---|---|---|---|"]
+    for level, r in report["noise_levels"].items():
+        rows.append(f"| {float(level):.1%} | {r['head_deg_mean']:.2f} | "
+                    f"{r['pnp_head_deg_mean']:.2f} | {r['gaze_deg_mean']:.2f} | "
+                    f"{r['jaw_open_deg_mean']:.2f} | {r['translation_mm_mean']:.1f} | "
+                    f"{r['frames_per_second']:,.0f} |")
+    rows += ["", "| masked region | other regions' largest change | head pose mean (°) | "
+             "solvePnP mean (°) |", "|---|---|---|---|"]
+    for region, r in report["occlusion"].items():
+        rows.append(f"| {region} | {r['other_regions_max_change']:g} | "
+                    f"{r['head_deg_mean']:.2f} | {r['pnp_head_deg_mean']:.2f} |")
+    return "\n".join(rows)

@@ -1,0 +1,106 @@
+"""capture / demo end to end on the embedded landmark samples (real MediaPipe output)."""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mocapnet_total import bvh
+from mocapnet_total.cli import EXIT_ERROR, EXIT_OK, main
+from mocapnet_total.sinks import read_channels
+from mocapnet_total.sources import read_landmarks
+
+SAMPLES = resources.files("mocapnet_total.samples").joinpath("landmarks")
+
+
+def _sample(name: str) -> str:
+    return str(SAMPLES.joinpath(name))
+
+
+def test_capture_keeps_every_frame_and_marks_the_faceless_ones(tmp_path: Path) -> None:
+    src = _sample("face_noface.jsonl.gz")
+    seq = read_landmarks(src)
+    out = {k: tmp_path / f"out.{k}" for k in ("bvh", "csv", "jsonl")}
+    code = main(["capture", src, "--bvh", str(out["bvh"]), "--csv", str(out["csv"]),
+                 "--jsonl", str(out["jsonl"]), "-q"])
+    assert code == EXIT_OK
+    motion = bvh.load(out["bvh"])
+    assert motion.frames.shape[0] == len(seq.face)
+    table = read_channels(out["csv"])
+    np.testing.assert_array_equal(table.frames, seq.frames)
+    lines = out["jsonl"].read_text().splitlines()[1:]
+    regions = [json.loads(line)["regions"] for line in lines]
+    has_face = seq.face[:, :, 2].max(axis=1) > 0
+    for seen, r in zip(has_face, regions, strict=True):
+        if not seen:
+            assert "ok" not in r.values()  # held or neutral, never pretended
+    assert any(not s for s in has_face) and any(has_face)
+    # The BVH and the channel files agree.
+    np.testing.assert_allclose(motion.channel("jaw_Xrotation"), table.channel("jaw_Xrotation"))
+
+
+def test_a_video_without_any_face_gives_neutral_frames_not_a_crash(tmp_path: Path,
+                                                                  capsys) -> None:
+    src = _sample("no_face.jsonl.gz")
+    n = len(read_landmarks(src).face)
+    assert main(["capture", src, "--bvh", str(tmp_path / "o.bvh"), "-q"]) == EXIT_OK
+    m = bvh.load(tmp_path / "o.bvh")
+    assert m.frames.shape[0] == n
+    assert np.all(m.channel("jaw_Xrotation") == 0)
+    assert "face visible in 0%" in capsys.readouterr().out
+
+
+def test_face_only_parts_leave_the_body_at_rest(tmp_path: Path) -> None:
+    src = _sample("single_face.jsonl.gz")
+    assert main(["capture", src, "--bvh", str(tmp_path / "f.bvh"), "--parts", "face",
+                 "-q"]) == EXIT_OK
+    m = bvh.load(tmp_path / "f.bvh")
+    assert np.any(m.channel("neck1_Yrotation") != 0)
+    assert np.all(m.channel("rShldr_Zrotation") == 0)
+    assert main(["capture", src, "--bvh", str(tmp_path / "b.bvh"), "--parts", "body",
+                 "-q"]) == EXIT_OK
+    assert np.all(bvh.load(tmp_path / "b.bvh").channel("neck1_Yrotation") == 0)
+
+
+def test_outputs_never_overwrite_silently(tmp_path: Path, capsys) -> None:
+    src = _sample("single_face.jsonl.gz")
+    target = tmp_path / "x.bvh"
+    target.write_text("precious")
+    assert main(["capture", src, "--bvh", str(target), "-q"]) == EXIT_ERROR
+    assert target.read_text() == "precious"
+    assert "--force" in capsys.readouterr().err
+    assert main(["capture", src, "--bvh", str(target), "-q", "--force"]) == EXIT_OK
+
+
+def test_bad_inputs_get_one_line_errors(tmp_path: Path, capsys) -> None:
+    for args in (["capture", str(tmp_path / "missing.mp4"), "--bvh", str(tmp_path / "a.bvh")],
+                 ["capture", str(tmp_path / "notes.txt"), "--bvh", str(tmp_path / "a.bvh")],
+                 ["capture", _sample("single_face.jsonl.gz")]):
+        if args[1].endswith(".txt"):
+            Path(args[1]).write_text("hello")
+        assert main([*args, "-q"]) == EXIT_ERROR
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and "Traceback" not in err
+
+
+def test_demo_writes_bvh_csv_jsonl_and_a_recording(tmp_path: Path, capsys) -> None:
+    assert main(["demo", "--out", str(tmp_path), "-q"]) == EXIT_OK
+    for name in ("demo.bvh", "demo.csv", "demo.jsonl", "demo.rrd"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert "mocapnet-total view" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", ["WolfgangLanger_Pexels.jsonl.gz"])
+def test_capture_can_rewrite_its_landmarks_and_repeat_itself(tmp_path: Path, name: str) -> None:
+    """--landmarks OUT writes what capture read; capturing that file gives the same BVH."""
+    src = _sample(name)
+    lm = tmp_path / "again.jsonl.gz"
+    assert main(["capture", src, "--bvh", str(tmp_path / "a.bvh"), "--landmarks", str(lm),
+                 "-q"]) == EXIT_OK
+    assert main(["capture", str(lm), "--bvh", str(tmp_path / "b.bvh"), "-q"]) == EXIT_OK
+    a, b = bvh.load(tmp_path / "a.bvh"), bvh.load(tmp_path / "b.bvh")
+    np.testing.assert_allclose(a.frames, b.frames, atol=0.05)
