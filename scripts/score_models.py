@@ -1,6 +1,7 @@
 """Re-score model cards from the exported graphs (onnxruntime), on the held-out protocol.
 
-Fills ``r2``, ``r2_noise_free``, ``mae_degrees*`` of each ``<region>.json`` exactly as
+Fills ``r2``, ``r2_noise_free``, ``mae_degrees*`` and the R² gap statement of each
+``<region>.json`` exactly as
 ``mocapnet-total train`` does at the end of training (same seed, same samples), for
 cards written before a score was added. Needs the ``train`` extra (for make_data only).
 
@@ -15,7 +16,7 @@ from pathlib import Path
 
 from mocapnet_total.face.ensemble import load_region, model_dir
 from mocapnet_total.face.tasks import TASKS
-from mocapnet_total.face.training import HELD_OUT_SEED_OFFSET, held_out_scores
+from mocapnet_total.face.training import HELD_OUT_SEED_OFFSET, held_out_scores, r2_gap_entries
 
 
 def main() -> None:
@@ -30,6 +31,7 @@ def main() -> None:
         scores = held_out_scores(task, model.predict, card["seed"] + HELD_OUT_SEED_OFFSET, n,
                                  model.variant)
         card.update(scores)
+        card.update(r2_gap_entries(name, scores["r2"]))
         (args.dir / f"{name}.json").write_text(json.dumps(card, indent=1) + "\n")
         print(name, "R²", scores["r2"], "noise-free", scores["r2_noise_free"])
 

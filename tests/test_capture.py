@@ -84,7 +84,7 @@ def test_masking_a_region_leaves_the_other_regions_exactly_unchanged(
 
 
 def _region_channels(fc: FaceCapture, region: str) -> list[str]:
-    return [fc.channel_names[i] for i in fc._out_cols[region]]  # noqa: SLF001
+    return [fc.channel_names[i] for i in fc._out_cols[region]]
 
 
 def test_hold_policy_keeps_the_last_confident_value(faces: np.ndarray) -> None:
@@ -163,3 +163,29 @@ def test_gaze_target_hits_a_screen_in_front_and_misses_behind(fc: FaceCapture,
     # A tiny triangle far off to the side: a miss.
     tri = np.array([[10.0, 10.0, z], [10.1, 10.0, z], [10.0, 10.1, z]])
     assert gaze_target(r, tri)["right"] is None
+
+
+def test_shipped_models_run_with_onnxruntime_alone_no_torch() -> None:
+    """A user without the train extra: torch cannot even be imported, capture still runs."""
+    import subprocess
+    import sys
+
+    code = """
+import sys
+class NoTorch:
+    def find_spec(self, name, path=None, target=None):
+        if name == "torch" or name.startswith("torch."):
+            raise ImportError("torch is blocked in this test")
+sys.meta_path.insert(0, NoTorch())
+import numpy as np
+from mocapnet_total import FaceCapture
+from mocapnet_total.face.sampling import generate
+s = generate(4, seed=1)
+b = FaceCapture().process_batch(s.points.astype(float), (1280, 720))
+assert np.isfinite(b.values).all() and "torch" not in sys.modules
+print("ok")
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"

@@ -8,9 +8,7 @@ import sys
 import pytest
 
 from mocapnet_total import __version__
-from mocapnet_total.cli import BUILT, EXIT_ERROR, EXIT_NOT_BUILT, PLANNED, main
-
-NOT_BUILT = sorted(set(PLANNED) - set(BUILT))
+from mocapnet_total.cli import BUILT, EXIT_ERROR, PLANNED, main
 
 
 def test_help_lists_every_planned_subcommand(capsys: pytest.CaptureFixture[str]) -> None:
@@ -19,22 +17,13 @@ def test_help_lists_every_planned_subcommand(capsys: pytest.CaptureFixture[str])
     assert e.value.code == 0
     out = capsys.readouterr().out
     for name in ("demo", "capture", "merge", "train", "evaluate", "bench", "view"):
-        assert name in out and name in PLANNED
+        assert name in out and name in PLANNED and name in BUILT
 
 
 def test_version_from_the_console_script() -> None:
     out = subprocess.run([sys.executable, "-m", "mocapnet_total", "--version"],
                          capture_output=True, text=True, check=True).stdout
     assert out.strip() == f"mocapnet-total {__version__}"
-
-
-@pytest.mark.parametrize("name", NOT_BUILT)
-def test_unbuilt_subcommand_says_so_and_exits_non_zero(
-        name: str, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main([name, "anything"]) == EXIT_NOT_BUILT
-    err = capsys.readouterr().err
-    assert "not built yet" in err and name in err
-    assert "Traceback" not in err
 
 
 def test_missing_input_is_one_line_and_non_zero(capsys: pytest.CaptureFixture[str],

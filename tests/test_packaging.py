@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import tomllib
 from importlib import resources
 from pathlib import Path
+
+import tomllib
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -27,3 +28,12 @@ def test_shipped_data_is_importable_as_package_resources() -> None:
     samples = resources.files("mocapnet_total.samples").joinpath("landmarks")
     assert samples.joinpath("WolfgangLanger_Pexels.jsonl.gz").is_file()
     assert resources.files("mocapnet_total").joinpath("default_armature.json").is_file()
+
+
+def test_ci_runs_the_readme_test_command_verbatim() -> None:
+    readme = (ROOT / "README.md").read_text()
+    ci = (ROOT / ".ci" / "run").read_text()
+    commands = [line for line in readme.splitlines()
+                if line.startswith("python3 -m venv") and "pytest" in line]
+    assert len(commands) == 1
+    assert commands[0] in ci.splitlines()

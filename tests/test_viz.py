@@ -419,3 +419,44 @@ def test_public_api_is_exported() -> None:
         assert getattr(viz, name) is not None, name
     assert sorted(viz.__all__) == sorted(set(viz.__all__))
     assert viz.bvh_to_recording is rerun_log.bvh_to_recording
+
+
+def test_a_capture_recording_has_every_frame_and_the_heatmaps_the_networks_saw(
+        tmp_path: Path) -> None:
+    """capture --rrd on real landmarks: skeleton, heatmaps, gaze and signals every frame;
+    each heatmap is exactly the colour-coded descriptor its network received."""
+    from importlib import resources
+
+    from mocapnet_total.cli import main
+    from mocapnet_total.face.capture import FaceCapture
+    from mocapnet_total.sources import read_landmarks
+
+    src = resources.files("mocapnet_total.samples").joinpath("landmarks",
+                                                             "single_face.jsonl.gz")
+    seq = read_landmarks(src)
+    short = tmp_path / "short.jsonl"
+    from mocapnet_total.sources import write_landmarks
+
+    write_landmarks(short, seq[:12])
+    out = tmp_path / "cap.rrd"
+    assert main(["capture", str(short), "--rrd", str(out), "-q"]) == 0
+    temporal, _ = _read(out)
+    frames = list(range(12))
+    assert _frames(temporal["/world/skeleton/body"]["LineStrips3D:strips"]) == frames
+    assert _frames(temporal["/world/face/gaze"]["Arrows3D:vectors"]) == frames
+    scalar = next(e for e in temporal if e.startswith("/signals/"))
+    assert _frames(next(iter(temporal[scalar].values()))) == frames
+    expected = FaceCapture().process_batch(read_landmarks(short).face, seq.image_size)
+    for region in ("reye", "leye", "mouth", "head"):
+        rows = temporal[f"/heatmaps/{region}"]
+        assert _frames(rows["Image:buffer"]) == frames
+        by_frame = {f: v for f, _, v in rows["Image:buffer"]}
+        fmt = {f: v for f, _, v in rows["Image:format"]}
+        for i in frames:
+            k = expected.descriptors[region].shape[1]
+            got = np.array(by_frame[i][0], dtype=np.uint8).reshape(
+                fmt[i][0]["height"], fmt[i][0]["width"], 3)
+            want = ensrm_colours(expected.descriptors[region][i]) \
+                if expected.regions[region][i] == "ok" else not_run_tile()
+            assert got.shape[:2] in ((k, k), want.shape[:2])
+            np.testing.assert_array_equal(got, want)

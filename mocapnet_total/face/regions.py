@@ -242,9 +242,12 @@ HEAD = Region(
     # No alignment: in-plane roll is part of head pose (neck1 Z rotation); removing it
     # would delete an output from the input.
     alignment=None,
-    # Unit: mean of outer-eye-corner distance (shrinks with yaw) and nose length (shrinks
-    # with pitch), steadier under both than either alone.
-    scale=((lm.RIGHT_EYE_OUTER, lm.LEFT_EYE_OUTER), (lm.NOSE_BRIDGE[0], lm.NOSE_BASE)),
+    # Unit: nose length (bridge top to base). Not the eye corners: a region runs only when
+    # its scale points are seen, and an eye covered by a hand or hair must not stop head
+    # pose (measured: with the outer eye corners in the unit, masking one eye left the
+    # head region unrun and its error at 37°). The nose shrinks with pitch, which the
+    # network reads as information like the rest.
+    scale=((lm.NOSE_BRIDGE[0], lm.NOSE_BASE),),
 )
 
 REGIONS: dict[str, Region] = {r.name: r for r in (REYE, MOUTH, HEAD)}

@@ -93,3 +93,25 @@ class TrainConfig:
     patience: int = 3  # epochs without a 1 % gain in held-out loss before stopping
     max_minutes: float = 30.0
     variant: str = DESCRIPTOR_VARIANT
+
+
+R2_GOALS = {"reye": 0.98, "mouth": 0.95, "head": 0.95}
+"""Held-out R² the project aims at per channel (the paper reports > 0.97 eye, > 0.90 mouth)."""
+
+R2_GAP = (
+    "Channels below the goal: (1) detector noise bounds R² before any model does — at "
+    "1.5 % of d_outer per coordinate the pupil alone is uncertain by ~6.5° per axis (it "
+    "moves 0.0023·d_outer per degree of gaze on a 1.2 cm eyeball), and small lip and lid "
+    "motions are a few pixels; compare 'r2' with 'r2_noise_free'. (2) Without noise, one "
+    "frame still cannot separate identity from expression: a longer chin looks like an "
+    "opening jaw, high brows like raised ones, a wide mouth like a stretched one; the "
+    "identity range sampled (±1.5 per basis) is what 'mocapnet-total evaluate rig' finds "
+    "on real faces, so narrowing it to raise R² would only move the error onto real "
+    "people. FaceCapture(refine=N) fits the rig (identity included) from the network's "
+    "answer and is the remedy where accuracy matters more than speed.")
+
+
+def r2_shortfall(r2: dict[str, float], region: str) -> dict[str, float]:
+    """Channels whose R² is below the region's goal."""
+    goal = R2_GOALS[region]
+    return {c: v for c, v in r2.items() if v < goal}

@@ -33,11 +33,14 @@ from mocapnet_total.face.sampling import SampleConfig, generate
 from mocapnet_total.face.tasks import (
     DESCRIPTOR_VARIANT,
     HEAD_TARGET,
+    R2_GAP,
+    R2_GOALS,
     TASKS,
     Task,
     TrainConfig,
     centre_points,
     left_eye_channels,
+    r2_shortfall,
 )
 
 log = logging.getLogger(__name__)
@@ -117,6 +120,13 @@ def r2_scores(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
     ss_res = ((pred - truth) ** 2).sum(axis=0)
     ss_tot = ((truth - truth.mean(axis=0)) ** 2).sum(axis=0)
     return 1.0 - ss_res / np.maximum(ss_tot, 1e-12)
+
+
+def r2_gap_entries(region: str, r2: dict[str, float]) -> dict:
+    """The card's statement of where R² falls short of the goal, and why."""
+    short = r2_shortfall(r2, region)
+    return {"r2_goal": R2_GOALS[region], "r2_below_goal": short,
+            "r2_gap_explained": R2_GAP if short else ""}
 
 
 def held_out_scores(task: Task, predict, seed: int, n: int,
@@ -214,6 +224,7 @@ def train(task_name: str, config: TrainConfig, out_dir: Path | None = None,
         "ranges": {c: [float(lo), float(hi)] for c, lo, hi in
                    zip(task.channels, task.lo, task.hi, strict=True)},
         **scores,
+        **r2_gap_entries(task_name, scores["r2"]),
         "held_out": {"samples": len(xv), "requested": config.held_out,
                      "seed": config.seed + HELD_OUT_SEED_OFFSET,
                      "noise_fraction_of_d_outer": HELD_OUT_NOISE,
