@@ -57,12 +57,13 @@ def run(frames: int = 5000, calls: int = 500) -> dict:
     rig = load_rig()
     model = ((rig.points[:68] - rig.head_origin) @ CAMERA_FROM_BVH.T / 100.0)
     k = cam.matrix()
+    px68 = np.ascontiguousarray(pts[:, :68, :2])
     out: dict = {"cpu_count": os.cpu_count(), "frames": frames}
     single = FaceCapture(threads=1)
     single.process_batch(pts[:8], SIZE)
 
     def pnp(i: int) -> None:
-        cv2.solvePnP(model, pts[i, :68, :2], k, None, flags=cv2.SOLVEPNP_SQPNP)
+        cv2.solvePnP(model, px68[i], k, None, flags=cv2.SOLVEPNP_SQPNP)
 
     out["single_frame"] = {
         "FaceCapture.process": _latency(lambda i: single.process(pts[i % frames], SIZE), calls),

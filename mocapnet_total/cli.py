@@ -72,7 +72,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     elif args.suite == "synthetic":
         from mocapnet_total.evaluate import synthetic
 
-        report = synthetic.evaluate_synthetic(args.n)
+        levels = synthetic.NOISE_LEVELS if not args.noise else tuple(args.noise)
+        report = synthetic.evaluate_synthetic(args.n, refine=args.refine, noise_levels=levels)
         table = synthetic.markdown(report)
     else:
         raise NotBuiltError(f"'evaluate {args.suite}' is not built yet in mocapnet-total "
@@ -102,6 +103,11 @@ def _add_evaluate(p: argparse.ArgumentParser) -> Handler:
                    "image side, centred)")
     p.add_argument("--n", type=int, default=2000,
                    help="synthetic: held-out faces per noise level (default 2000)")
+    p.add_argument("--noise", type=float, nargs="+", metavar="F",
+                   help="synthetic: noise levels as fractions of d_outer (default "
+                        "0 0.01 0.015 0.02 0.04)")
+    p.add_argument("--refine", type=int, default=0, metavar="N",
+                   help="synthetic: evaluate FaceCapture(refine=N)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     return _evaluate
 

@@ -59,7 +59,8 @@ def test_report_has_the_documented_keys_and_finite_numbers(report: dict) -> None
     assert o["capture"]["n"] == FRAMES and _finite(o["capture"]["median"])
     assert isinstance(report["goal"]["median_met"], bool)
     table = real.markdown(report)
-    assert "| single_face | 10 |" in table and "Face Landmarker" in table and "Jitter" in table
+    assert "| single_face | 10 |" in table and "| single_face | FaceCapture | 10 |" in table
+    assert "Jitter" in table
 
 
 def test_the_rig_fit_is_never_worse_than_the_rigid_baseline_on_video(report: dict) -> None:
@@ -174,3 +175,11 @@ def test_plots_write_a_png(report: dict, tmp_path: Path) -> None:
     assert len(files) == 1
     data = files[0].read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+def test_refined_capture_is_reported_when_asked(single_face: Path) -> None:
+    rep = real.evaluate_real([single_face], frames=3, refine=5, progress=False)
+    assert real.REFINED in rep["methods"]
+    s = rep["sets"]["single_face"]
+    assert _finite(s["nme"][real.REFINED]["median"], s["head_pose"][real.REFINED]["mean_deg"])
+    assert "FaceCapture refined" in real.markdown(rep)

@@ -15,7 +15,7 @@ import numpy as np
 from mocapnet_total.evaluate.real import GOAL_MEDIAN, METHOD_LABELS, METHODS
 
 COLOURS = {"capture": "#1f77b4", "rigid": "#7f7f7f", "rig_fit_mean": "#ff7f0e",
-           "rig_fit": "#2ca02c"}
+           "rig_fit": "#2ca02c", "capture_refined": "#9467bd"}
 MIN_FACES_PER_PANEL = 10  # sets with fewer faces (the stills) appear only in "all faces"
 
 
@@ -31,16 +31,17 @@ def nme_cdf(report: dict, path: str | Path) -> Path:
     import matplotlib.pyplot as plt
 
     sets = report["sets"]
+    methods = report.get("methods", METHODS)
     panels = [("all faces", list(sets.values()))]
     panels += [(name, [s]) for name, s in sets.items() if s["faces"] >= MIN_FACES_PER_PANEL]
-    every = np.concatenate([_per_face(p, m) for _, p in panels[:1] for m in METHODS])
+    every = np.concatenate([_per_face(p, m) for _, p in panels[:1] for m in methods])
     x_max = float(np.percentile(every, 99)) * 1.15 if len(every) else 0.2
     x_max = max(x_max, GOAL_MEDIAN * 1.5)
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8), squeeze=False,
                              sharey=True)
     for ax, (title, members) in zip(axes[0], panels, strict=True):
         n = 0
-        for m in METHODS:
+        for m in methods:
             v = np.sort(_per_face(members, m))
             n = len(v)
             if not n:

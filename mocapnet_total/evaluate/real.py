@@ -64,8 +64,10 @@ from mocapnet_total.sources import LandmarkSequence, read_sequence
 from .rig_fit import image_size_beside
 
 METHODS = ("capture", "rigid", "rig_fit_mean", "rig_fit")
+REFINED = "capture_refined"  # FaceCapture(refine=N), reported when evaluate_real(refine=N)
 METHOD_LABELS = {"capture": "FaceCapture", "rigid": "rigid mean face",
-                 "rig_fit_mean": "rig fit, mean identity", "rig_fit": "rig fit"}
+                 "rig_fit_mean": "rig fit, mean identity", "rig_fit": "rig fit",
+                 REFINED: "FaceCapture refined"}
 GOAL_MEDIAN = 0.05  # issue "FaceCapture runtime": median NME ≤ 0.05, below the rigid baseline
 STILL_MOTION = 0.005  # a frame pair is "still" below this mean landmark motion / d_outer
 MEDIAPIPE_VERTICAL_FOV = 63.0  # degrees: the Face Landmarker task's virtual camera
@@ -337,26 +339,37 @@ def _run_capture(fc: FaceCapture, rs: RealSet, camera: Camera) -> FaceBatch:
 
 def evaluate_set(rs: RealSet, fc: FaceCapture, fc_smooth: FaceCapture | None = None,
                  camera: Camera | None = None, face_landmarker: dict | None = None,
-                 progress: bool = True) -> dict:
-    """Every measurement on one set (see the module docstring)."""
+                 progress: bool = True, fc_refined: FaceCapture | None = None) -> dict:
+    """Every measurement on one set (see the module docstring).
+
+    ``fc_smooth`` (FaceCapture with smoothing) adds the smoothed jitter; ``fc_refined``
+    (FaceCapture with ``refine`` > 0) adds the method ``"capture_refined"``, rendered
+    like FaceCapture (mean identity: the batch carries no identity).
+    """
+    methods = (*METHODS, REFINED) if fc_refined is not None else METHODS
     camera = camera or default_camera(rs.sequence.image_size)
     faces, rig = rs.faces, load_rig()
     out: dict = {"kind": "still" if rs.still else "video", "frames": len(rs.sequence),
                  "faces": len(faces), "image_size": list(rs.sequence.image_size)}
     if not len(faces):
-        out["nme"] = {m: _summary([]) for m in METHODS}
+        out["nme"] = {m: _summary([]) for m in methods}
         return out
     # 1. FaceCapture (all frames, so held values and the filter see the real clock)
     batch = _run_capture(fc, rs, camera)
     px_capture = capture_reprojection(batch, camera, rig)[rs.keep]
+    refined = _run_capture(fc_refined, rs, camera) if fc_refined is not None else None
+    px_refined = (capture_reprojection(refined, camera, rig)[rs.keep] if refined is not None
+                  else None)
     # 2. the rigid baseline and 3. the rig fit, face by face (warm-started along a video)
-    nme: dict[str, list[float]] = {m: [] for m in METHODS}
+    nme: dict[str, list[float]] = {m: [] for m in methods}
     fit_rotation = np.empty((len(faces), 3, 3))
     previous = previous_mean = None
     for i, pts in enumerate(tqdm(faces, desc=f"real {rs.name}", unit="face", leave=False,
                                  disable=not progress or len(faces) < 2)):
         visible = pts[:, 2] >= CONFIDENCE_THRESHOLD
         nme["capture"].append(procrustes_nme(px_capture[i], pts, visible))
+        if px_refined is not None:
+            nme[REFINED].append(procrustes_nme(px_refined[i], pts, visible))
         nme["rigid"].append(procrustes_nme(rigid_fit(pts, camera).reprojected, pts, visible))
         fit = fit_face(pts, camera, initial=previous)
         fit_mean = fit_face(pts, camera, identity=False, initial=previous_mean)
@@ -375,7 +388,7 @@ def evaluate_set(rs: RealSet, fc: FaceCapture, fc_smooth: FaceCapture | None = N
     # Head pose against MediaPipe's Face Landmarker
     if face_landmarker is not None:
         out["head_pose"] = head_pose_agreement(rs, face_landmarker, batch, fit_rotation,
-                                               camera)
+                                               camera, refined)
     # Jitter on still stretches
     smooth = _run_capture(fc_smooth, rs, camera) if fc_smooth is not None else None
     out["jitter"] = jitter(rs, batch, smooth)
@@ -383,7 +396,8 @@ def evaluate_set(rs: RealSet, fc: FaceCapture, fc_smooth: FaceCapture | None = N
 
 
 def head_pose_agreement(rs: RealSet, face_landmarker: dict, batch: FaceBatch,
-                        fit_rotation: np.ndarray, camera: Camera) -> dict:
+                        fit_rotation: np.ndarray, camera: Camera,
+                        refined: FaceBatch | None = None) -> dict:
     """FaceCapture's and the rig fit's head rotation against the Face Landmarker's.
 
     Two readings: as each tool reports it (its own camera: MediaPipe's 63° virtual camera,
@@ -414,6 +428,8 @@ def head_pose_agreement(rs: RealSet, face_landmarker: dict, batch: FaceBatch,
     ray_ours = ray_rotation(eyes, camera)
     ref_ray = np.einsum("nji,njk->nik", ray_mp, ref)
     tracks = {"capture": batch.head_rotation[rs.keep][i_ours], "rig_fit": fit_rotation[i_ours]}
+    if refined is not None:
+        tracks[REFINED] = refined.head_rotation[rs.keep][i_ours]
     for name, rot in tracks.items():
         out[name] = compare_rotations(ref, rot)
         out[f"{name}_line_of_sight"] = compare_rotations(
@@ -460,7 +476,8 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
                   image_size: tuple[int, int] | None = None, camera: Camera | None = None,
                   *, face_landmarker: str | Path | None = None, frames: int | None = None,
                   smoothing: OneEuroConfig | None = None, models_dir: str | Path | None = None,
-                  plots: str | Path | None = None, progress: bool = True) -> dict:
+                  refine: int = 0, plots: str | Path | None = None,
+                  progress: bool = True) -> dict:
     """The report: ``{"protocol", "sets": {NAME: …}, "overall": …, "goal": …}``.
 
     Per set: ``kind`` ("still"/"video"), ``frames``, ``faces`` (frames with all 68 points),
@@ -481,14 +498,18 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
     the shipped ``samples/face_landmarker``); a sequence is compared where a file with its
     name exists. ``frames``: only the first that many frames of each sequence.
     ``smoothing``: the One Euro config for the jitter comparison (default
-    ``OneEuroConfig()``). ``plots``: a folder to write the figures of
-    :mod:`mocapnet_total.evaluate.plots` to (their paths are listed under ``"plots"``).
+    ``OneEuroConfig()``). ``refine`` > 0 adds ``FaceCapture(refine=refine)`` as the
+    method ``"capture_refined"`` (slow: a rig least squares per frame). ``plots``: a
+    folder to write the figures of :mod:`mocapnet_total.evaluate.plots` to (their paths
+    are listed under ``"plots"``).
     """
     paths = list(paths) if paths else sample_inputs()
     fl_dir = Path(face_landmarker) if face_landmarker is not None else face_landmarker_folder()
     models = None if models_dir is None else str(models_dir)
     fc = FaceCapture(models_dir=models)
     fc_smooth = FaceCapture(models_dir=models, smoothing=smoothing or OneEuroConfig())
+    fc_refined = FaceCapture(models_dir=models, refine=refine) if refine > 0 else None
+    methods = (*METHODS, REFINED) if fc_refined is not None else METHODS
     sets: dict = {}
     for path in paths:
         rs = load_real_set(path, image_size, frames)
@@ -497,7 +518,7 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
             name += "'"
         fl_path = fl_dir / f"{rs.name}.npz"
         fl = load_face_landmarker(fl_path) if not rs.still and fl_path.is_file() else None
-        sets[name] = evaluate_set(rs, fc, fc_smooth, camera, fl, progress)
+        sets[name] = evaluate_set(rs, fc, fc_smooth, camera, fl, progress, fc_refined)
     report = {
         "protocol": {
             "nme": "landmarks → method → rig (mean identity) reprojection with the method's "
@@ -518,8 +539,9 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
                       f"input points move < {STILL_MOTION:.1%} of d_outer on average",
             "smoothing": vars(smoothing or OneEuroConfig()),
         },
+        "methods": list(methods),
         "sets": sets,
-        "overall": _overall(sets),
+        "overall": _overall(sets, methods),
     }
     report["goal"] = _goal(report["overall"])
     if plots is not None:
@@ -529,7 +551,7 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
     return report
 
 
-def _overall(sets: dict) -> dict:
+def _overall(sets: dict, methods: Sequence[str] = METHODS) -> dict:
     out = {}
     groups = {"all": list(sets.values()),
               "stills": [s for s in sets.values() if s["kind"] == "still"],
@@ -538,7 +560,7 @@ def _overall(sets: dict) -> dict:
         if not any(s["faces"] for s in members):
             continue
         out[group] = {m: _summary([v for s in members if s["faces"]
-                                   for v in s["nme"][m]["per_face"]]) for m in METHODS}
+                                   for v in s["nme"][m]["per_face"]]) for m in methods}
         cap = np.array([v for s in members if s["faces"] for v in s["nme"]["capture"]["per_face"]])
         rig = np.array([v for s in members if s["faces"] for v in s["nme"]["rigid"]["per_face"]])
         out[group]["capture_below_rigid"] = float((cap < rig).mean())
@@ -558,20 +580,21 @@ def _goal(overall: dict) -> dict:
 def markdown(report: dict) -> str:
     """The report as Markdown tables (NME, head pose, jitter)."""
     fmt = _fmt
-    head = " | ".join(f"{METHOD_LABELS[m]} median | mean" for m in METHODS)
+    methods = report.get("methods", METHODS)
+    head = " | ".join(f"{METHOD_LABELS[m]} median | mean" for m in methods)
     rows = [f"| set | faces | {head} | FaceCapture < rigid |",
-            "|---|---|" + "---|" * (2 * len(METHODS) + 1)]
+            "|---|---|" + "---|" * (2 * len(methods) + 1)]
     for name, s in report["sets"].items():
         n = s["nme"]
         if not s["faces"]:
-            rows.append(f"| {name} | 0 | " + "– | " * (2 * len(METHODS) + 1))
+            rows.append(f"| {name} | 0 | " + " | ".join(["–"] * (2 * len(methods) + 1)) + " |")
             continue
         rows.append(f"| {name} | {s['faces']} | " + " | ".join(
-            f"{fmt(n[m]['median'])} | {fmt(n[m]['mean'])}" for m in METHODS) +
+            f"{fmt(n[m]['median'])} | {fmt(n[m]['mean'])}" for m in methods) +
             f" | {s['capture_below_rigid']:.0%} |")
     for group, o in report["overall"].items():
         rows.append(f"| **{group}** | {o['capture']['n']} | " + " | ".join(
-            f"{fmt(o[m]['median'])} | {fmt(o[m]['mean'])}" for m in METHODS) +
+            f"{fmt(o[m]['median'])} | {fmt(o[m]['mean'])}" for m in methods) +
             f" | {o['capture_below_rigid']:.0%} |")
     out = ["NME: mean error of the 68 IBUG points after similarity Procrustes / d_outer.",
            "", *rows]
@@ -585,19 +608,20 @@ def markdown(report: dict) -> str:
             if s.get("head_pose", {}).get("capture")]
     if pose:
         out += ["", "Head rotation against MediaPipe's Face Landmarker (degrees, after one "
-                    "constant offset; in each tool's camera / relative to the line of sight):",
-                "", "| video | frames | FaceCapture mean | median | offset | "
-                    "line of sight mean | median | rig fit mean | median | offset | "
-                    "line of sight mean | median |",
-                "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                    "constant offset per video and method; as each tool reports it, and "
+                    "relative to the line of sight):",
+                "", "| video | method | frames | mean | median | p90 | offset | "
+                    "line of sight: mean | median |",
+                "|---|---|---|---|---|---|---|---|---|"]
         for name, p in pose:
-            cells = []
-            for m in ("capture", "rig_fit"):
+            for m in ("capture", REFINED, "rig_fit"):
+                if m not in p:
+                    continue
                 a, b = p[m], p[f"{m}_line_of_sight"]
-                cells.append(f"{a['mean_deg']:.1f} | {a['median_deg']:.1f} | "
-                             f"{a['offset_deg']:.1f} | {b['mean_deg']:.1f} | "
-                             f"{b['median_deg']:.1f}")
-            out.append(f"| {name} | {p['frames']} | " + " | ".join(cells) + " |")
+                out.append(f"| {name} | {METHOD_LABELS[m]} | {a['frames']} | "
+                           f"{a['mean_deg']:.1f} | {a['median_deg']:.1f} | "
+                           f"{a['p90_deg']:.1f} | {a['offset_deg']:.1f} | "
+                           f"{b['mean_deg']:.1f} | {b['median_deg']:.1f} |")
     jit = [(k, s["jitter"]) for k, s in report["sets"].items() if "jitter" in s]
     if jit:
         out += ["", "Jitter: mean |Δ| per frame (degrees) on still pairs (input motion < "

@@ -78,13 +78,14 @@ def _run(fc: FaceCapture, s: Samples) -> tuple[object, float]:
     return {"names": out[0].channel_names, **cat, "gaze": gaze, "regions": regions}, elapsed
 
 
-def evaluate_synthetic(n: int = 2000, fc: FaceCapture | None = None) -> dict:
+def evaluate_synthetic(n: int = 2000, fc: FaceCapture | None = None, refine: int = 0,
+                       noise_levels: tuple[float, ...] = NOISE_LEVELS) -> dict:
     """The report: per noise level, errors of FaceCapture and of the PnP baseline."""
-    fc = fc or FaceCapture(policy="neutral")
+    fc = fc or FaceCapture(policy="neutral", refine=refine)
     # Frames here are unrelated stills: give each its own camera batch, no holding.
     report: dict = {"n": n, "seed": EVAL_SEED, "yaw": [-60, 60], "pitch": [-30, 30],
-                    "noise_levels": {}}
-    for noise in NOISE_LEVELS:
+                    "refine": fc.refine, "noise_levels": {}}
+    for noise in noise_levels:
         s = generate(n, seed=EVAL_SEED, config=_config(noise))
         r, seconds = _run(fc, s)
         names = list(r["names"])
@@ -109,7 +110,7 @@ def evaluate_synthetic(n: int = 2000, fc: FaceCapture | None = None) -> dict:
                                 for a, b in YAW_BINS if ((yaw >= a) & (yaw < b)).any()},
             "pnp_head_deg_by_yaw": {f"{a}-{b}": float(pnp[(yaw >= a) & (yaw < b)].mean())
                                     for a, b in YAW_BINS if ((yaw >= a) & (yaw < b)).any()},
-            "frames_per_second": n / seconds,
+            "seconds_per_face": seconds / n,  # one camera per face: not a throughput
         }
     report["occlusion"] = _occlusion(fc, n)
     return report
@@ -144,13 +145,14 @@ def _region_of(channel: str) -> str:
 
 
 def markdown(report: dict) -> str:
-    rows = ["| noise (d_outer) | head pose mean (°) | solvePnP mean (°) | gaze mean (°) | "
-            "jaw open MAE (°) | translation (mm) | frames/s |", "|---|---|---|---|---|---|---|"]
+    rows = [f"{report['n']} unseen faces per level, yaw ±60°, pitch ±30°; refine = "
+            f"{report.get('refine', 0)}", "",
+            "| noise (d_outer) | head pose mean (°) | solvePnP mean (°) | gaze mean (°) | "
+            "jaw open MAE (°) | translation (mm) |", "|---|---|---|---|---|---|"]
     for level, r in report["noise_levels"].items():
         rows.append(f"| {float(level):.1%} | {r['head_deg_mean']:.2f} | "
                     f"{r['pnp_head_deg_mean']:.2f} | {r['gaze_deg_mean']:.2f} | "
-                    f"{r['jaw_open_deg_mean']:.2f} | {r['translation_mm_mean']:.1f} | "
-                    f"{r['frames_per_second']:,.0f} |")
+                    f"{r['jaw_open_deg_mean']:.2f} | {r['translation_mm_mean']:.1f} |")
     rows += ["", "| masked region | other regions' largest change | head pose mean (°) | "
              "solvePnP mean (°) |", "|---|---|---|---|"]
     for region, r in report["occlusion"].items():
