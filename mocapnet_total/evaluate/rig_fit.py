@@ -23,8 +23,7 @@ from mocapnet_total.face.fit import CONFIDENCE_THRESHOLD, fit_face, procrustes_n
 from mocapnet_total.face.identity import identity_basis
 from mocapnet_total.face.sampling import SampleConfig
 from mocapnet_total.sources import read_sequence
-
-IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".ppm", ".bmp", ".tif", ".tiff")
+from mocapnet_total.sources.frames import IMAGE_SUFFIXES
 
 
 @dataclass
