@@ -76,8 +76,12 @@ def _evaluate(args: argparse.Namespace) -> int:
         report = synthetic.evaluate_synthetic(args.n, refine=args.refine, noise_levels=levels)
         table = synthetic.markdown(report)
     else:
-        raise NotBuiltError(f"'evaluate {args.suite}' is not built yet in mocapnet-total "
-                            f"{__version__}")
+        from mocapnet_total.evaluate import real, rig_fit
+
+        inputs = rig_fit.expand_inputs(args.inputs) if args.inputs else None
+        report = real.evaluate_real(inputs, args.image_size, camera, refine=args.refine,
+                                    plots=args.plots, progress=not args.quiet)
+        table = real.markdown(report)
     print(table)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
@@ -92,7 +96,9 @@ def _add_evaluate(p: argparse.ArgumentParser) -> Handler:
     p.add_argument("suite", choices=["rig", "synthetic", "real"],
                    help="rig: fit the face rig to real 2D faces (paper Table 2/3 protocol); "
                         "synthetic: head pose, gaze and channels on unseen synthetic faces "
-                        "against cv2.solvePnP")
+                        "against cv2.solvePnP; real: end to end on real landmarks (default: "
+                        "the shipped video landmarks), against a rigid mean face and "
+                        "MediaPipe's Face Landmarker head pose")
     p.add_argument("inputs", nargs="*", metavar="FILE",
                    help=".pts stills (68/70 points; image beside them) or landmark files")
     p.add_argument("--json", metavar="OUT", help="write the report as JSON")
@@ -107,7 +113,8 @@ def _add_evaluate(p: argparse.ArgumentParser) -> Handler:
                    help="synthetic: noise levels as fractions of d_outer (default "
                         "0 0.01 0.015 0.02 0.04)")
     p.add_argument("--refine", type=int, default=0, metavar="N",
-                   help="synthetic: evaluate FaceCapture(refine=N)")
+                   help="synthetic, real: also evaluate FaceCapture(refine=N)")
+    p.add_argument("--plots", metavar="DIR", help="real: write PNG plots into DIR")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     return _evaluate
 

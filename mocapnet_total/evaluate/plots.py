@@ -37,9 +37,13 @@ def nme_cdf(report: dict, path: str | Path) -> Path:
     every = np.concatenate([_per_face(p, m) for _, p in panels[:1] for m in methods])
     x_max = float(np.percentile(every, 99)) * 1.15 if len(every) else 0.2
     x_max = max(x_max, GOAL_MEDIAN * 1.5)
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8), squeeze=False,
+    cols = min(2, len(panels))
+    rows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.6 * cols, 4.0 * rows), squeeze=False,
                              sharey=True)
-    for ax, (title, members) in zip(axes[0], panels, strict=True):
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
+    for ax, (title, members) in zip(axes.flat[:len(panels)], panels, strict=True):
         n = 0
         for m in methods:
             v = np.sort(_per_face(members, m))
@@ -56,8 +60,9 @@ def nme_cdf(report: dict, path: str | Path) -> Path:
         ax.set_title(f"{title} ({n} faces)", fontsize=10)
         ax.set_xlabel("reprojection NME (mean error / d_outer)")
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower right", fontsize=8)
-    axes[0][0].set_ylabel("fraction of faces with NME ≤ x")
+        ax.legend(loc="lower right", fontsize=7.5, framealpha=0.9)
+    for row in axes:
+        row[0].set_ylabel("fraction of faces with NME ≤ x")
     fig.suptitle("2D landmarks → 3D → reprojection → Procrustes (dashed: goal median "
                  f"{GOAL_MEDIAN})", fontsize=10)
     fig.tight_layout()
