@@ -13,19 +13,17 @@ import sys
 from collections.abc import Callable, Sequence
 
 from mocapnet_total import __version__
-from mocapnet_total.errors import MocapnetError, NotBuiltError
+from mocapnet_total.errors import MocapnetError
 
 log = logging.getLogger("mocapnet_total")
 
 EXIT_OK = 0
 EXIT_ERROR = 1
 EXIT_USAGE = 2
-EXIT_NOT_BUILT = 3
 
 Handler = Callable[[argparse.Namespace], int]
 
-# Subcommands the project will have; each is registered by a function below. Those that
-# are not built yet say so and exit with EXIT_NOT_BUILT.
+# The subcommands and their one-line help; each is registered by an _add_* function below.
 PLANNED = {
     "demo": "run the embedded sample and write BVH, CSV, JSONL and a Rerun recording",
     "capture": "video, images, webcam or landmark files -> BVH (+ CSV, JSONL, .rrd)",
@@ -35,13 +33,6 @@ PLANNED = {
     "bench": "speed and memory of every stage",
     "view": "open a .rrd recording, or turn any BVH into one",
 }
-
-
-def _not_built(name: str) -> Handler:
-    def handler(args: argparse.Namespace) -> int:
-        raise NotBuiltError(f"'{name}' is not built yet in mocapnet-total {__version__}")
-
-    return handler
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -327,11 +318,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, help_text in PLANNED.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
-        if name in BUILT:
-            p.set_defaults(handler=BUILT[name](p))
-        else:
-            p.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
-            p.set_defaults(handler=_not_built(name))
+        p.set_defaults(handler=BUILT[name](p))
     return parser
 
 
@@ -347,9 +334,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         return args.handler(args)
-    except NotBuiltError as e:
-        print(f"mocapnet-total: {e}", file=sys.stderr)
-        return EXIT_NOT_BUILT
     except MocapnetError as e:
         print(f"mocapnet-total: error: {e}", file=sys.stderr)
         return EXIT_ERROR

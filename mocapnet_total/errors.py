@@ -34,7 +34,3 @@ class BvhError(InputError):
 
 class LandmarkFileError(InputError):
     """A landmark file (.pts, OpenPose JSON, MocapNET CSV, project JSONL) that is malformed."""
-
-
-class NotBuiltError(MocapnetError):
-    """A CLI subcommand or feature that the project has planned but not built yet."""

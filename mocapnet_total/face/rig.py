@@ -184,8 +184,3 @@ def to_camera(points_local: np.ndarray, head_rotation: np.ndarray,
     centred = (points_local - np.asarray(origin)[..., None, :]) @ CAMERA_FROM_BVH.T
     return np.einsum("nij,npj->npi", head_rotation, centred) / 100.0 + \
         head_translation[:, None, :]
-
-
-def head_world_rotation(head_rotation: np.ndarray) -> np.ndarray:
-    """Head rotation in the camera frame → the same rotation in BVH world axes."""
-    return CAMERA_FROM_BVH @ head_rotation @ CAMERA_FROM_BVH

@@ -21,7 +21,7 @@ from mocapnet_total.face.channels import ChannelSpec
 from mocapnet_total.face.fit import outer_eye_distance
 from mocapnet_total.face.identity import identity_basis
 from mocapnet_total.face.rig import Rig, eye_directions, load_rig, pose_points, to_camera
-from mocapnet_total.landmarks import MIRROR, N_FACE
+from mocapnet_total.landmarks import N_FACE
 
 REGION_POINTS = {
     # Landmarks that a whole-region occlusion hides (a hand over the mouth, hair over an eye).
@@ -73,10 +73,9 @@ class Samples:
     @property
     def neck1_rotation(self) -> np.ndarray:
         """(N, 3) ``neck1`` Z, X, Y rotations (degrees) that give ``head_rotation``."""
-        from mocapnet_total.armature import matrix_to_euler
+        from mocapnet_total.face.head_pose import neck1_from_head_rotation
 
-        world = CAMERA_FROM_BVH @ self.head_rotation.astype(float) @ CAMERA_FROM_BVH
-        return matrix_to_euler(world, "ZXY")
+        return neck1_from_head_rotation(self.head_rotation.astype(float))
 
 
 def render_faces(rig: Rig, values: np.ndarray, identity: np.ndarray,
@@ -191,4 +190,4 @@ def mirror_values(rig: Rig, values: np.ndarray) -> np.ndarray:
     return np.asarray(values)[..., idx] * sign
 
 
-__all__ = ["MIRROR", "SampleConfig", "Samples", "generate", "mirror_values", "render_faces"]
+__all__ = ["SampleConfig", "Samples", "generate", "mirror_values", "render_faces"]

@@ -15,7 +15,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mocapnet_total.errors import InputError
-from mocapnet_total.landmarks import empty_face
 
 if TYPE_CHECKING:
     from mocapnet_total.sources.holistic import HolisticResult
@@ -104,7 +103,3 @@ def _landmark_source(path: str, image_size: tuple[int, int] | None,
             yield Frame(int(seq.frames[i]), float(times[i]), seq.face[i], None, f478)
 
     return FrameSource(Path(path).name, seq.image_size, rate, frames(), len(seq.face))
-
-
-def no_face() -> np.ndarray:
-    return empty_face()
