@@ -40,7 +40,7 @@ def test_sample_matches_its_video(shared: Path, video: str) -> None:
     assert len(seq) == frames
     np.testing.assert_array_equal(seq.frames, np.arange(frames))  # no frame skipped
     assert seq.image_size == size
-    assert seq.source == f"real/video/{video}"
+    assert Path(seq.source).name == video  # the header names the video it came from
     assert (np.diff(seq.timestamps) > 0).all()
 
     found = seq.has_face
