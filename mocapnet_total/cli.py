@@ -13,7 +13,7 @@ import sys
 from collections.abc import Callable, Sequence
 
 from mocapnet_total import __version__
-from mocapnet_total.errors import MocapnetError
+from mocapnet_total.errors import InputError, MocapnetError
 
 log = logging.getLogger("mocapnet_total")
 
@@ -183,6 +183,13 @@ def _run_capture(source_path: str, outputs, args: argparse.Namespace) -> int:
     compositor.check_outputs(outputs, [source_path])
     source = open_source(source_path, getattr(args, "image_size", None),
                          holistic=bool({"body", "hands"} & set(parts)))
+    if source.kind == "image":  # one still: no face is an error, not an empty capture
+        import itertools
+
+        first = next(source.frames)
+        if first.face[:, 2].max() <= 0:
+            raise InputError("no face found in this image", source_path)
+        source.frames = itertools.chain([first], source.frames)
     camera = parse_camera(args.camera) if args.camera else None
     summary = compositor.capture(source, outputs, parts, _face_capture(args), camera,
                                  progress=not args.quiet)

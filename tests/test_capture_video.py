@@ -68,3 +68,22 @@ def test_a_hand_over_the_face_stops_only_the_regions_it_covers(shared: Path,
     motion = bvh.load(tmp_path / "w.bvh")
     assert np.isfinite(motion.frames).all()
     assert np.any(motion.channel("rShldr_Zrotation") != 0)  # the body solver ran
+
+
+def test_an_image_without_a_face_is_a_one_line_error(shared: Path, tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    grey = tmp_path / "grey.png"
+    cv2.imwrite(str(grey), np.full((240, 320, 3), 128, np.uint8))
+    out = tmp_path / "g.bvh"
+    assert main(["capture", str(grey), "--parts", "face", "--bvh", str(out), "-q"]) != EXIT_OK
+    err = capsys.readouterr().err.strip()
+    assert "no face found" in err and str(grey) in err and err.count("\n") == 0
+    assert not out.exists()  # nothing half-written
+
+
+def test_a_still_with_a_face_gives_one_frame(shared: Path, tmp_path: Path) -> None:
+    img = shared / "real" / "images" / "single_face.jpg"
+    out = tmp_path / "s.bvh"
+    assert main(["capture", str(img), "--parts", "face", "--bvh", str(out), "-q"]) == EXIT_OK
+    assert bvh.load(out).frames.shape[0] == 1

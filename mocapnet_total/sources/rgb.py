@@ -84,7 +84,7 @@ def open_rgb(path: str, kind: str, fps: float | None = None,
         finally:
             mesh.close()
 
-    return FrameSource(Path(path).name, (w, h), fps or 1.0, frames(), len(files), "images")
+    return FrameSource(Path(path).name, (w, h), fps or 1.0, frames(), len(files), kind)
 
 
 def _video(path: str, kind: str, fps: float | None, holistic: bool) -> FrameSource:
