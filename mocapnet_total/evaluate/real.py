@@ -46,6 +46,7 @@ from tqdm import tqdm
 
 from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, default_camera, project
 from mocapnet_total.errors import InputError
+from mocapnet_total.evaluate.synthetic import rotation_angle
 from mocapnet_total.face.capture import FaceBatch, FaceCapture
 from mocapnet_total.face.fit import (
     CONFIDENCE_THRESHOLD,
@@ -53,6 +54,7 @@ from mocapnet_total.face.fit import (
     outer_eye_distance,
     procrustes_nme,
 )
+from mocapnet_total.face.head_pose import viewing_rotation
 from mocapnet_total.face.identity import identity_basis
 from mocapnet_total.face.rig import Rig, load_rig
 from mocapnet_total.face.sampling import render_faces
@@ -192,13 +194,6 @@ def load_face_landmarker(path: str | Path) -> dict[str, np.ndarray]:
 # Rotations
 # --------------------------------------------------------------------------------------
 
-def rotation_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Angle (degrees) of aᵀ·b for rotation stacks (N, 3, 3)."""
-    r = np.einsum("nji,njk->nik", a, b)
-    cos = (np.trace(r, axis1=1, axis2=2) - 1.0) / 2.0
-    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-
-
 def mean_rotation(rotations: np.ndarray) -> np.ndarray:
     """Chordal L2 mean of rotations (N, 3, 3): the rotation nearest their average."""
     u, _, vt = np.linalg.svd(np.asarray(rotations).mean(axis=0))
@@ -230,14 +225,8 @@ def ray_rotation(pixels: np.ndarray, camera: Camera) -> np.ndarray:
     The shortest such rotation; ``ray_rotation(...)ᵀ · R`` is a head rotation relative to
     the line of sight, which is what an image shows regardless of the focal length.
     """
-    fx, fy, cx, cy = camera.as_array()
-    d = np.c_[(pixels[:, 0] - cx) / fx, (pixels[:, 1] - cy) / fy, np.ones(len(pixels))]
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    axis = np.cross([0.0, 0.0, 1.0], d)
-    s = np.linalg.norm(axis, axis=1)
-    angle = np.arctan2(s, d[:, 2])
-    axis = np.where(s[:, None] > 1e-12, axis / np.maximum(s, 1e-12)[:, None], 0.0)
-    return Rotation.from_rotvec(axis * angle[:, None]).as_matrix()
+    intrinsics = np.broadcast_to(camera.as_array(), (len(pixels), 4))
+    return viewing_rotation(np.asarray(pixels, dtype=float), intrinsics)
 
 
 def _eye_pixels(points: np.ndarray) -> np.ndarray:
