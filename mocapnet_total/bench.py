@@ -1,33 +1,50 @@
-"""``mocapnet-total bench``: speed of every stage, measured in one run on this machine.
+"""``mocapnet-total bench``: speed and memory of every stage, measured in one run here.
 
-Single-frame latency (p50, p99 over many calls, one thread) and batch throughput for the
-face stages, with ``cv2.solvePnP`` on the same frames as the yardstick, plus the writers,
-forward kinematics and the sample engine. Numbers are what this process measured; run
-it on an otherwise idle machine.
+Single-frame latency (p50, p99 over many calls, one thread) and batch throughput for
+every stage a capture runs: the MediaPipe detector on a real video frame (when mediapipe
+and the shared video are there), the 478 → 70 point conversion, the eNSRM descriptors,
+each region's network, the whole face stage, the compositor (with and without files),
+forward kinematics, the BVH/CSV/JSONL writers and Rerun logging (the compositor with
+and without a .rrd); the process's peak
+memory; and the ratios the README quotes, each taken from numbers of this same run:
+the face stage against ``cv2.solvePnP`` and against the detector, and the shipped three
+network calls per batch against one fused ONNX graph. Run it on an otherwise idle
+machine: the numbers are what this process measured.
 """
 
 from __future__ import annotations
 
 import os
+import resource
+import sys
 import tempfile
 import time
-from collections.abc import Callable
+import tracemalloc
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import cv2
 import numpy as np
+import onnxruntime as ort
 
 from mocapnet_total.bvh import BvhWriter, default_armature
 from mocapnet_total.camera import CAMERA_FROM_BVH, default_camera
 from mocapnet_total.face.capture import FaceCapture
-from mocapnet_total.face.descriptor import ensrm
-from mocapnet_total.face.ensemble import load_region
+from mocapnet_total.face.descriptor import ensrm, ensrm_left_eye
+from mocapnet_total.face.ensemble import load_region, model_dir
 from mocapnet_total.face.rig import load_rig
 from mocapnet_total.face.sampling import SampleConfig, generate
 from mocapnet_total.face.tasks import TASKS
+from mocapnet_total.mediapipe_map import face478_to_face70
 from mocapnet_total.sinks import ChannelCsvWriter, ChannelJsonlWriter
 
 SIZE = (1280, 720)
+SHIPPED_CALLS = ("reye", "mouth", "head")
+"""The network calls per batch FaceCapture makes: one reye call takes both eyes (the left
+one mirrored, stacked under the right)."""
+DETECTOR_VIDEO = Path("real") / "video" / "single_face.mp4"
+"""The shared video whose frames the detector is timed on (under ``…/shared/data``)."""
+SKIPPED = "skipped"
 
 
 def _latency(fn: Callable[[int], object], n: int) -> dict:
@@ -49,7 +66,185 @@ def _throughput(fn: Callable[[], object], n: int, repeat: int = 3) -> float:
     return n / best
 
 
-def run(frames: int = 5000, calls: int = 500) -> dict:
+def _session(model: bytes | str, threads: int) -> ort.InferenceSession:
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = threads
+    opts.inter_op_num_threads = 1
+    opts.log_severity_level = 3
+    return ort.InferenceSession(model, opts, providers=["CPUExecutionProvider"])
+
+
+def fused_graph() -> bytes:
+    """One ONNX graph holding the three shipped graphs side by side (``onnx.compose``).
+
+    Inputs ``<call>_ensrm`` and outputs ``<call>_channels`` for reye (both eyes, as
+    FaceCapture feeds it), mouth and head; the weights are the shipped ones, so outputs
+    equal the separate calls'.
+    """
+    import onnx
+    import onnx.compose
+
+    loaded = {n: onnx.load(str(model_dir() / f"{n}.onnx")) for n in TASKS}
+    parts = [onnx.compose.add_prefix(loaded[c], f"{c}_") for c in SHIPPED_CALLS]
+    for call, part in zip(SHIPPED_CALLS, parts, strict=True):
+        # each graph its own batch size (reye takes both eyes: twice the frames)
+        del part.graph.value_info[:]
+        for value in (*part.graph.input, *part.graph.output):
+            for dim in value.type.tensor_type.shape.dim:
+                if dim.dim_param:
+                    dim.dim_param = f"{call}_{dim.dim_param}"
+    fused = parts[0]
+    for part in parts[1:]:
+        fused = onnx.compose.merge_models(fused, part, io_map=[])
+    return fused.SerializeToString()
+
+
+def descriptors(pts: np.ndarray) -> dict[str, np.ndarray]:
+    """The flat eNSRM input of each shipped call, as FaceCapture makes them (reye: the
+    right eyes, then the mirrored left ones)."""
+    out = {}
+    for call in SHIPPED_CALLS:
+        d = ensrm(pts, TASKS[call].region, variant="dual").flat()
+        if call == "reye":
+            d = np.concatenate([d, ensrm_left_eye(pts, variant="dual").flat()])
+        out[call] = np.ascontiguousarray(d, np.float32)
+    return out
+
+
+def _separate_vs_fused(pts: np.ndarray, calls: int, threads: int) -> dict:
+    """The three region sessions one after the other against the fused graph's one call."""
+    fused1, fusedn = _session(fused_graph(), 1), _session(fused_graph(), threads)
+    sep1 = {c: load_region(c, threads=1).session for c in SHIPPED_CALLS}
+    sepn = {c: load_region(c, threads=threads).session for c in SHIPPED_CALLS}
+    flat = descriptors(pts)
+    n = len(pts)
+    one = {c: v[[0, n]] if c == "reye" else v[:1] for c, v in flat.items()}  # frame 0
+
+    def separate(sessions: dict, feed: dict) -> list:
+        return [sessions[c].run(None, {"ensrm": feed[c]})[0] for c in SHIPPED_CALLS]
+
+    def fused(session: ort.InferenceSession, feed: dict) -> list:
+        return session.run(None, {f"{c}_ensrm": feed[c] for c in SHIPPED_CALLS})
+
+    same = max(float(np.abs(a - b).max()) for a, b in
+               zip(separate(sep1, one), fused(fused1, one), strict=True))
+    return {
+        "single_frame": {
+            "3 region graphs (what ships: both eyes in one reye call, mouth, head)":
+                _latency(lambda i: separate(sep1, one), calls),
+            "one fused graph (onnx.compose of the three)":
+                _latency(lambda i: fused(fused1, one), calls),
+        },
+        "throughput_fps": {
+            "3 region graphs, one batch each": _throughput(lambda: separate(sepn, flat), n),
+            "one fused graph, one batch": _throughput(lambda: fused(fusedn, flat), n),
+        },
+        "largest_output_difference_deg": same,
+    }
+
+
+def shared_data() -> Path | None:
+    """``…/shared/data``: ``$MOCAPNET_TOTAL_SHARED/data``, else ``../shared/data`` from the
+    working directory or from the source tree; None when none exists."""
+    here = Path(__file__).resolve().parents[1]
+    bases = [os.environ.get("MOCAPNET_TOTAL_SHARED"), Path.cwd().parent / "shared",
+             here.parent / "shared"]
+    return next((Path(b) / "data" for b in bases if b and (Path(b) / "data").is_dir()), None)
+
+
+def _video_frames(path: Path, count: int) -> list[np.ndarray]:
+    cap = cv2.VideoCapture(str(path))
+    frames = []
+    try:
+        while len(frames) < count:
+            ok, bgr = cap.read()
+            if not ok:
+                break
+            frames.append(bgr)
+    finally:
+        cap.release()
+    return frames
+
+
+def detector(video: str | Path | None, count: int) -> dict:
+    """MediaPipe FaceMesh (``--parts face``) and Holistic (the default parts) per frame, in
+    video (tracking) mode on the first ``count`` frames of ``video``, decoded beforehand.
+    Reported as skipped, with the reason, when mediapipe or the video is missing."""
+    if video is None:
+        data = shared_data()
+        video = data / DETECTOR_VIDEO if data is not None else None
+    if video is None or not Path(video).is_file():
+        return {SKIPPED: f"no video ({video or '../shared/data/' + str(DETECTOR_VIDEO)})"}
+    try:
+        import mediapipe  # noqa: F401
+    except ImportError:
+        return {SKIPPED: "mediapipe is not installed (the README's rgb extra)"}
+    from mocapnet_total.sources.facemesh import FaceMesh478
+    from mocapnet_total.sources.holistic import Holistic
+
+    frames = _video_frames(Path(video), count)
+    if not frames:
+        return {SKIPPED: f"cannot decode {video}"}
+    h, w = frames[0].shape[:2]
+    out: dict = {"video": str(video), "frames": len(frames), "image_size": [w, h]}
+    for name, make in (("MediaPipe FaceMesh (478 points, video mode)",
+                        lambda: FaceMesh478(static_image_mode=False)),
+                       ("MediaPipe Holistic (face, body, hands, video mode)",
+                        lambda: Holistic(static_image_mode=False))):
+        graph = make()
+        try:
+            graph(frames[0])  # graph start-up is not a frame's cost
+            out[name] = _latency(lambda i, g=graph: g(frames[i % len(frames)]), len(frames))
+        finally:
+            graph.close()
+    return out
+
+
+def _frames(pts: np.ndarray) -> Iterator:
+    from mocapnet_total.sources.frames import Frame
+
+    for i in range(len(pts)):
+        yield Frame(i, i / 30.0, pts[i])
+
+
+def compositor_fps(pts: np.ndarray, fc: FaceCapture, folder: Path | None,
+                   files: Sequence[str] = ("bvh", "csv", "jsonl")) -> float:
+    """``compositor.capture`` of in-memory landmark frames, face only; with ``folder``,
+    writing the ``files`` (any of bvh, csv, jsonl, rrd) there; the files are finished
+    (closed) inside the timing."""
+    from mocapnet_total import compositor
+    from mocapnet_total.sources.frames import FrameSource
+
+    outputs = compositor.Outputs()
+    if folder is not None:
+        outputs = compositor.Outputs(**{f: folder / f"c.{f}" for f in files}, force=True)
+    fc.reset()
+    source = FrameSource("bench", SIZE, 30.0, _frames(pts), len(pts))
+    t = time.perf_counter()
+    compositor.capture(source, outputs, ("face",), fc, progress=False)
+    return len(pts) / (time.perf_counter() - t)
+
+
+def peak_rss_mb() -> float:
+    """Peak resident set size of this process so far (``getrusage``), in MB."""
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return rss / 1024.0**2 if sys.platform == "darwin" else rss / 1024.0  # bytes vs KiB
+
+
+def traced_peak_mb(fn: Callable[[], object]) -> float:
+    """Peak of Python-visible allocations (numpy arrays included) while ``fn`` runs."""
+    tracemalloc.start()
+    try:
+        fn()
+        return tracemalloc.get_traced_memory()[1] / 1e6
+    finally:
+        tracemalloc.stop()
+
+
+def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
+        detector_frames: int = 30, rerun_frames: int = 1000,
+        stages: Sequence[str] = ("detector", "rerun")) -> dict:
+    """Every measurement, as one report; ``stages`` switches the optional ones on."""
     cfg = SampleConfig(image_long_side=(1280, 1280), focal=(1.0, 1.0), noise=(0.01, 0.01))
     s = generate(frames, seed=5, config=cfg)
     pts = s.points.astype(float)
@@ -58,7 +253,8 @@ def run(frames: int = 5000, calls: int = 500) -> dict:
     model = ((rig.points[:68] - rig.head_origin) @ CAMERA_FROM_BVH.T / 100.0)
     k = cam.matrix()
     px68 = np.ascontiguousarray(pts[:, :68, :2])
-    out: dict = {"cpu_count": os.cpu_count(), "frames": frames}
+    threads = os.cpu_count() or 1
+    out: dict = {"cpu_count": threads, "frames": frames, "calls": calls}
     single = FaceCapture(threads=1)
     single.process_batch(pts[:8], SIZE)
 
@@ -69,26 +265,49 @@ def run(frames: int = 5000, calls: int = 500) -> dict:
         "FaceCapture.process": _latency(lambda i: single.process(pts[i % frames], SIZE), calls),
         "cv2.solvePnP (SQPnP, 68 points)": _latency(lambda i: pnp(i % frames), calls),
     }
+    mesh = _mesh478(frames)
+    out["single_frame"]["MediaPipe 478 → 70 points"] = _latency(
+        lambda i: face478_to_face70(mesh[i % frames]), calls)
+    for name, task in TASKS.items():
+        out["single_frame"][f"eNSRM {name}"] = _latency(
+            lambda i, t=task: ensrm(pts[i % frames][None], t.region, variant="dual"), calls)
     for name, task in TASKS.items():
         m = load_region(name, threads=1)
         flat = ensrm(pts[:1], task.region, variant=m.variant).flat()
         out["single_frame"][f"{name} network"] = _latency(lambda i, m=m, f=flat: m.predict(f),
                                                           calls)
-    batch = FaceCapture(threads=os.cpu_count() or 1)
+    batch = FaceCapture(threads=threads)
     out["throughput_fps"] = {
         "FaceCapture.process_batch": _throughput(lambda: batch.process_batch(pts, SIZE), frames),
         "cv2.solvePnP": _throughput(lambda: [pnp(i) for i in range(frames)], frames, 1),
+        "MediaPipe 478 → 70 points": _throughput(lambda: face478_to_face70(mesh), frames),
     }
+    face_rss = peak_rss_mb()  # FaceCapture single and batch, before the other sessions
     for name, task in TASKS.items():
         out["throughput_fps"][f"eNSRM {name}"] = _throughput(
             lambda t=task: ensrm(pts, t.region, variant="dual"), frames)
+    for name, task in TASKS.items():
+        m = load_region(name, threads=threads)
+        flat = ensrm(pts, task.region, variant=m.variant).flat()
+        out["throughput_fps"][f"{name} network (one batch)"] = _throughput(
+            lambda m=m, f=flat: m.predict(f), frames)
+    graphs = _separate_vs_fused(pts, calls, threads)
+    out["single_frame"].update(graphs["single_frame"])
+    out["throughput_fps"].update(graphs["throughput_fps"])
+    out["fused_graph_largest_difference_deg"] = graphs["largest_output_difference_deg"]
     arm = default_armature()
     rows = np.zeros((frames, arm.n_channels))
     out["throughput_fps"]["forward kinematics (498 channels)"] = _throughput(
         lambda: arm.forward_kinematics(rows), frames)
     with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        bare = compositor_fps(pts, batch, None)
+        out["throughput_fps"]["compositor, face only, no files"] = bare
+        out["throughput_fps"]["compositor, face only, BVH + CSV + JSONL"] = compositor_fps(
+            pts, batch, folder)
+
         def bvh() -> None:
-            with BvhWriter(Path(tmp) / "a.bvh", arm, 1 / 30) as w:
+            with BvhWriter(folder / "a.bvh", arm, 1 / 30) as w:
                 for r in rows:
                     w.write(r)
 
@@ -96,40 +315,99 @@ def run(frames: int = 5000, calls: int = 500) -> dict:
         vals = np.zeros(len(names))
 
         def csv() -> None:
-            with ChannelCsvWriter(Path(tmp) / "a.csv", names, 1 / 30) as w:
+            with ChannelCsvWriter(folder / "a.csv", names, 1 / 30) as w:
                 for i in range(frames):
                     w.write(i, i / 30, vals)
 
         def jsonl() -> None:
-            with ChannelJsonlWriter(Path(tmp) / "a.jsonl", names, 1 / 30) as w:
+            with ChannelJsonlWriter(folder / "a.jsonl", names, 1 / 30) as w:
                 for i in range(frames):
                     w.write(i, i / 30, vals)
 
         out["throughput_fps"]["BVH writer (frame by frame)"] = _throughput(bvh, frames, 1)
         out["throughput_fps"]["CSV writer"] = _throughput(csv, frames, 1)
         out["throughput_fps"]["JSONL writer"] = _throughput(jsonl, frames, 1)
-    n = 2**16
+        if "rerun" in stages:  # the recorder's cost: the compositor with .rrd minus without
+            n_rrd = min(frames, rerun_frames)
+            rrd = compositor_fps(pts[:n_rrd], batch, folder, ("rrd",))
+            out["throughput_fps"]["compositor, face only, .rrd (Rerun)"] = rrd
+            out["rerun_frames"] = n_rrd
+            out["rerun_ms_per_frame"] = max(0.0, 1e3 / rrd - 1e3 / bare)
+    n = min(2**16, 16 * frames)
     out["throughput_fps"]["sample engine (samples/s)"] = _throughput(
         lambda: generate(n, region="reye", seed=1), n, 1)
-    p50 = out["single_frame"]["FaceCapture.process"]["p50_ms"]
-    pnp50 = out["single_frame"]["cv2.solvePnP (SQPnP, 68 points)"]["p50_ms"]
-    out["ratios"] = {
-        "FaceCapture single frame / solvePnP": p50 / pnp50,
-        "FaceCapture batch fps / solvePnP fps": out["throughput_fps"]["FaceCapture.process_batch"]
-        / out["throughput_fps"]["cv2.solvePnP"],
+    if "detector" in stages:
+        det = detector(video, detector_frames)
+        out["detector"] = det
+        for name, v in det.items():
+            if isinstance(v, dict):
+                out["single_frame"][name] = v
+    out["memory_mb"] = {
+        "FaceCapture.process_batch, traced peak (tracemalloc)":
+            traced_peak_mb(lambda: batch.process_batch(pts, SIZE)),
+        "process peak RSS after FaceCapture, single and batch (getrusage)": face_rss,
+        "process peak RSS at the end (every session, Rerun, MediaPipe)": peak_rss_mb(),
     }
+    out["ratios"] = _ratios(out)
+    return out
+
+
+def _mesh478(frames: int) -> np.ndarray:
+    """MediaPipe FaceMesh points to convert: the shipped sample's, tiled to ``frames``."""
+    from mocapnet_total.evaluate.real import sample_inputs
+    from mocapnet_total.sources import read_sequence
+
+    seq = read_sequence(next(p for p in sample_inputs() if p.name.startswith("single_face")))
+    mesh = seq.face478[np.isfinite(seq.face478).all(axis=(1, 2))]
+    return np.ascontiguousarray(np.resize(mesh, (frames, *mesh.shape[1:])))
+
+
+def _ratios(r: dict) -> dict:
+    sf, fps = r["single_frame"], r["throughput_fps"]
+    face = sf["FaceCapture.process"]["p50_ms"]
+    out = {
+        "FaceCapture single frame / solvePnP (p50)":
+            face / sf["cv2.solvePnP (SQPnP, 68 points)"]["p50_ms"],
+        "FaceCapture batch fps / solvePnP fps":
+            fps["FaceCapture.process_batch"] / fps["cv2.solvePnP"],
+    }
+    for name in ("MediaPipe FaceMesh (478 points, video mode)",
+                 "MediaPipe Holistic (face, body, hands, video mode)"):
+        if name in sf:
+            out[f"FaceCapture single frame / {name.split(' (')[0]} per frame (p50)"] = \
+                face / sf[name]["p50_ms"]
+    out["3 region graphs / one fused graph, single frame (p50)"] = (
+        sf["3 region graphs (what ships: both eyes in one reye call, mouth, head)"]["p50_ms"]
+        / sf["one fused graph (onnx.compose of the three)"]["p50_ms"])
+    out["3 region graphs / one fused graph, batch time"] = (
+        fps["one fused graph, one batch"] / fps["3 region graphs, one batch each"])
     return out
 
 
 def markdown(r: dict) -> str:
-    rows = [f"Measured on {r['cpu_count']} CPU cores, {r['frames']} synthetic 1280×720 frames.",
-            "", "| single frame (one thread) | p50 ms | p99 ms |", "|---|---|---|"]
+    rows = [f"Measured on {r['cpu_count']} CPU cores, {r['frames']} synthetic 1280×720 frames "
+            f"({r.get('calls', '?')} calls for latency).", "",
+            "| single frame (one thread) | p50 ms | p99 ms |", "|---|---|---|"]
     for k, v in r["single_frame"].items():
         rows.append(f"| {k} | {v['p50_ms']:.3f} | {v['p99_ms']:.3f} |")
+    det = r.get("detector", {})
+    if SKIPPED in det:
+        rows.append(f"| MediaPipe detector | {SKIPPED}: {det[SKIPPED]} | |")
+    elif det:
+        rows += ["", f"(detector: {det['frames']} frames of {Path(det['video']).name}, "
+                     f"{det['image_size'][0]}×{det['image_size'][1]})"]
     rows += ["", "| throughput | frames/s |", "|---|---|"]
     for k, v in r["throughput_fps"].items():
         rows.append(f"| {k} | {v:,.0f} |")
-    rows += ["", "| ratio | value |", "|---|---|"]
+    if "rerun_frames" in r:
+        rows += ["", f"Rerun logging (viz.recorder.CaptureRecorder: skeleton, face, eNSRM "
+                     f"heatmaps, 2D landmarks, no images) costs "
+                     f"{r['rerun_ms_per_frame']:.2f} ms a frame: the compositor with a .rrd "
+                     f"({r['rerun_frames']} frames) against without files."]
+    rows += ["", "| memory | MB |", "|---|---|"]
+    for k, v in r.get("memory_mb", {}).items():
+        rows.append(f"| {k} | {v:.1f} |")
+    rows += ["", "| ratio (same run) | value |", "|---|---|"]
     for k, v in r["ratios"].items():
         rows.append(f"| {k} | {v:.2f} |")
     return "\n".join(rows)

@@ -29,7 +29,7 @@ from mocapnet_total.armature import (
     Joint,
     default_armature,
 )
-from mocapnet_total.errors import BvhError
+from mocapnet_total.errors import BvhError, InputWarning
 
 __all__ = [
     "BvhFrameCountWarning",
@@ -50,7 +50,7 @@ _COUNT_WIDTH = 12
 _KEYWORDS = frozenset({"ROOT", "JOINT", "End", "OFFSET", "CHANNELS", "{", "}", "MOTION"})
 
 
-class BvhFrameCountWarning(UserWarning):
+class BvhFrameCountWarning(InputWarning):
     """The Frames: count disagrees with the rows, or a cut-off last row was dropped."""
 
 

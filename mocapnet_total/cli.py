@@ -10,16 +10,19 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import traceback
+import warnings
 from collections.abc import Callable, Sequence
 
 from mocapnet_total import __version__
-from mocapnet_total.errors import InputError, MocapnetError
+from mocapnet_total.errors import InputError, InputWarning, MocapnetError
 
 log = logging.getLogger("mocapnet_total")
 
 EXIT_OK = 0
 EXIT_ERROR = 1
 EXIT_USAGE = 2
+EXIT_INTERNAL = 3  # an unexpected exception: a bug, not the input
 
 Handler = Callable[[argparse.Namespace], int]
 
@@ -64,7 +67,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         from mocapnet_total.evaluate import synthetic
 
         levels = synthetic.NOISE_LEVELS if not args.noise else tuple(args.noise)
-        report = synthetic.evaluate_synthetic(args.n, refine=args.refine, noise_levels=levels)
+        report = synthetic.evaluate_synthetic(args.n, refine=args.refine, noise_levels=levels,
+                                              plots=args.plots)
         table = synthetic.markdown(report)
     else:
         from mocapnet_total.evaluate import real, rig_fit
@@ -93,7 +97,7 @@ def _add_evaluate(p: argparse.ArgumentParser) -> Handler:
     p.add_argument("inputs", nargs="*", metavar="FILE",
                    help=".pts stills (68/70 points; image beside them) or landmark files")
     p.add_argument("--json", metavar="OUT", help="write the report as JSON")
-    p.add_argument("--markdown", metavar="OUT", help="write the table as Markdown")
+    p.add_argument("--markdown", metavar="OUT", help="write the report's tables as Markdown")
     p.add_argument("--image-size", type=_size, metavar="WxH",
                    help="image size where no image or header gives it")
     p.add_argument("--camera", metavar="fx,fy,cx,cy", help="intrinsics (default: f = larger "
@@ -105,7 +109,10 @@ def _add_evaluate(p: argparse.ArgumentParser) -> Handler:
                         "0 0.01 0.015 0.02 0.04)")
     p.add_argument("--refine", type=int, default=0, metavar="N",
                    help="synthetic, real: also evaluate FaceCapture(refine=N)")
-    p.add_argument("--plots", metavar="DIR", help="real: write PNG plots into DIR")
+    p.add_argument("--plots", metavar="DIR",
+                   help="synthetic, real: write PNG plots into DIR (synthetic: error vs "
+                        "yaw, error vs noise, cumulative head-pose/gaze error; real: "
+                        "cumulative NME)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     return _evaluate
 
@@ -183,6 +190,8 @@ def _run_capture(source_path: str, outputs, args: argparse.Namespace) -> int:
     compositor.check_outputs(outputs, [source_path])
     source = open_source(source_path, getattr(args, "image_size", None),
                          holistic=bool({"body", "hands"} & set(parts)))
+    if source.count == 0:  # a landmark file with a header and nothing after it
+        raise InputError("holds no frames (nothing after the header)", source_path)
     if source.kind == "image":  # one still: no face is an error, not an empty capture
         import itertools
 
@@ -192,7 +201,7 @@ def _run_capture(source_path: str, outputs, args: argparse.Namespace) -> int:
         source.frames = itertools.chain([first], source.frames)
     camera = parse_camera(args.camera) if args.camera else None
     summary = compositor.capture(source, outputs, parts, _face_capture(args), camera,
-                                 progress=not args.quiet)
+                                 progress=not args.quiet, image_every=args.rrd_image_every)
     print(f"mocapnet-total: {summary.line()}")
     return EXIT_OK
 
@@ -215,6 +224,19 @@ def _capture_options(p: argparse.ArgumentParser) -> None:
                    help="face models from 'mocapnet-total train' (default: the shipped ones)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    from mocapnet_total.viz.view import positive_int
+
+    g = p.add_argument_group("Rerun viewer (the recording, live; with or without --rrd)")
+    g.add_argument("--spawn", action="store_true",
+                   help="start a Rerun viewer (or use the one on port 9876) and stream the "
+                        "recording to it as frames come")
+    g.add_argument("--connect", metavar="URL",
+                   help="stream the recording to a running Rerun viewer at this gRPC URL, "
+                        "e.g. rerun+http://127.0.0.1:9876/proxy (a port alone means "
+                        "127.0.0.1)")
+    g.add_argument("--rrd-image-every", type=positive_int, default=1, metavar="N",
+                   help="log the input image every N-th frame only (default 1: all); "
+                        "landmarks, skeleton and plots are logged every frame")
 
 
 def _capture(args: argparse.Namespace) -> int:
@@ -226,10 +248,10 @@ def _capture(args: argparse.Namespace) -> int:
         return Path(v) if v else None
 
     outputs = Outputs(path(args.bvh), path(args.csv), path(args.jsonl), path(args.landmarks),
-                      path(args.rrd), args.force)
-    if not outputs.paths():
+                      path(args.rrd), args.force, spawn=args.spawn, connect=args.connect)
+    if not outputs.paths() and not outputs.recording:
         raise MocapnetError("nothing to write: give at least one of --bvh, --csv, --jsonl, "
-                            "--landmarks, --rrd")
+                            "--landmarks, --rrd, --spawn, --connect")
     return _run_capture(args.input, outputs, args)
 
 
@@ -259,7 +281,7 @@ def _demo(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     sample = resources.files("mocapnet_total.samples").joinpath("landmarks", DEMO_SAMPLE)
     outputs = Outputs(out / "demo.bvh", out / "demo.csv", out / "demo.jsonl",
-                      rrd=out / "demo.rrd", force=True)
+                      rrd=out / "demo.rrd", force=True, spawn=args.spawn, connect=args.connect)
     print(f"mocapnet-total demo: {DEMO_SAMPLE} (MediaPipe landmarks of a real video, "
           "see samples/README.md)")
     code = _run_capture(str(sample), outputs, args)
@@ -289,18 +311,37 @@ def _bench(args: argparse.Namespace) -> int:
 
     from mocapnet_total import bench
 
-    report = bench.run(args.frames, args.calls)
-    print(bench.markdown(report))
+    if args.frames < 1 or args.calls < 1:
+        raise MocapnetError("--frames and --calls must be at least 1")
+    stages = [s for s in ("detector", "rerun") if s not in (args.skip or [])]
+    report = bench.run(args.frames, args.calls, video=args.video,
+                       detector_frames=args.detector_frames, rerun_frames=args.rerun_frames,
+                       stages=stages)
+    table = bench.markdown(report)
+    print(table)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
         print(f"wrote {args.json}")
+    if args.markdown:
+        Path(args.markdown).write_text(table + "\n")
+        print(f"wrote {args.markdown}")
     return EXIT_OK
 
 
 def _add_bench(p: argparse.ArgumentParser) -> Handler:
     p.add_argument("--frames", type=int, default=5000, help="frames for throughput")
     p.add_argument("--calls", type=int, default=500, help="calls for latency percentiles")
+    p.add_argument("--video", metavar="FILE", help="video whose frames time the MediaPipe "
+                   "detector (default ../shared/data/real/video/single_face.mp4; skipped "
+                   "when absent or without mediapipe)")
+    p.add_argument("--detector-frames", type=int, default=30, metavar="N",
+                   help="video frames the detector is timed on (default 30)")
+    p.add_argument("--rerun-frames", type=int, default=1000, metavar="N",
+                   help="frames logged to a temporary .rrd (default 1000)")
+    p.add_argument("--skip", nargs="+", choices=["detector", "rerun"], metavar="STAGE",
+                   help="leave out optional stages: detector, rerun")
     p.add_argument("--json", metavar="OUT", help="write the numbers as JSON")
+    p.add_argument("--markdown", metavar="OUT", help="write the tables as Markdown")
     return _bench
 
 
@@ -339,14 +380,45 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE
-    try:
-        return args.handler(args)
-    except MocapnetError as e:
-        print(f"mocapnet-total: error: {e}", file=sys.stderr)
-        return EXIT_ERROR
-    except KeyboardInterrupt:
-        print("mocapnet-total: interrupted", file=sys.stderr)
-        return 130
+    with warnings.catch_warnings():
+        # Input that was usable but not whole (a cut-off last line dropped, points taken
+        # as occluded, ...) is one line each, not Python's two-line warning format.
+        warnings.filterwarnings("default", category=InputWarning)
+        warnings.filterwarnings("default", category=UserWarning,  # e.g. merge's
+                                module=r"mocapnet_total(\.|$)")
+        warnings.showwarning = _warning_line
+        try:
+            return args.handler(args)
+        except MocapnetError as e:
+            print(f"mocapnet-total: error: {_one_line(str(e))}", file=sys.stderr)
+            return EXIT_ERROR
+        except KeyboardInterrupt:
+            print("mocapnet-total: interrupted", file=sys.stderr)
+            return 130
+        except OSError as e:  # a file that cannot be read or written: still the user's input
+            where = f"{e.filename}: " if e.filename is not None else ""
+            print(f"mocapnet-total: error: {where}{_one_line(e.strerror or str(e))}",
+                  file=sys.stderr)
+            return EXIT_ERROR
+        except Exception as e:  # a bug: one line, the traceback only with --verbose
+            if args.verbose:
+                traceback.print_exc()
+            print(f"mocapnet-total: internal error: {type(e).__name__}: {_one_line(str(e))} "
+                  "(a bug; rerun with -v for the traceback and please report it)",
+                  file=sys.stderr)
+            return EXIT_INTERNAL
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def _warning_line(message: Warning | str, category: type[Warning], filename: str,
+                  lineno: int, file: object = None, line: str | None = None) -> None:
+    """``warnings.showwarning`` for the CLI: one line on stderr, no source location."""
+    ours = issubclass(category, InputWarning) or category.__module__.startswith("mocapnet_total")
+    kind = "" if ours else f" ({category.__name__})"
+    print(f"mocapnet-total: warning{kind}: {_one_line(str(message))}", file=sys.stderr)
 
 
 def run() -> None:

@@ -41,9 +41,16 @@ class Outputs:
     landmarks: Path | None = None
     rrd: Path | None = None
     force: bool = False
+    spawn: bool = False  # the recording also goes to a freshly started Rerun viewer
+    connect: str | None = None  # …and/or to a running one, at this gRPC URL
 
     def paths(self) -> list[Path]:
         return [p for p in (self.bvh, self.csv, self.jsonl, self.landmarks, self.rrd) if p]
+
+    @property
+    def recording(self) -> bool:
+        """Whether a Rerun recording is made (to a file, a viewer, or both)."""
+        return bool(self.rrd or self.spawn or self.connect)
 
 
 @dataclass
@@ -106,6 +113,16 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
     frame_time = 1.0 / source.fps if source.fps > 0 else 1.0 / 30.0
     start = time.perf_counter()
     with ExitStack() as stack:
+        recorder = None
+        if outputs.recording:  # first: a viewer that cannot be reached leaves no files
+            from mocapnet_total.camera import default_camera
+            from mocapnet_total.viz.recorder import CaptureRecorder
+
+            recorder = CaptureRecorder(outputs.rrd, arm,
+                                       camera or default_camera(source.image_size),
+                                       source.image_size, image_every,
+                                       spawn=outputs.spawn, connect=outputs.connect)
+            stack.callback(recorder.close)
         bvh = stack.enter_context(BvhWriter(outputs.bvh, arm, frame_time)) \
             if outputs.bvh else None
         channel_sinks = [stack.enter_context(channel_writer(p, fc.channel_names, frame_time))
@@ -117,12 +134,6 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
             landmark_sink = stack.enter_context(LandmarkWriter(
                 outputs.landmarks, image_size=source.image_size, fps=source.fps,
                 source=source.name, parts=("face478",)))
-        recorder = None
-        if outputs.rrd:
-            from mocapnet_total.viz.recorder import CaptureRecorder
-
-            recorder = CaptureRecorder(outputs.rrd, arm, image_every)
-            stack.callback(recorder.close)
         bar = stack.enter_context(tqdm(total=source.count, unit="frame", desc=source.name,
                                        disable=not progress, smoothing=0.1))
         for batch in chunks(source.frames, CHUNK):

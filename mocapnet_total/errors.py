@@ -28,6 +28,11 @@ class InputError(MocapnetError, ValueError):
         super().__init__(where + problem)
 
 
+class InputWarning(UserWarning):
+    """Input that could be used, but not all of it: a cut-off last line dropped, points
+    treated as occluded, files in a folder skipped. The CLI prints one line for each."""
+
+
 class BvhError(InputError):
     """A BVH file that is malformed or does not fit the armature it is used with."""
 

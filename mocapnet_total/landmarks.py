@@ -96,3 +96,29 @@ def empty_face(frames: int | None = None) -> np.ndarray:
     """An all-occluded face (zeros, confidence 0): ``(70, 3)`` or ``(frames, 70, 3)``."""
     shape = (N_FACE, 3) if frames is None else (frames, N_FACE, 3)
     return np.zeros(shape)
+
+
+FAR_MARGIN = 1.0
+"""How far outside the image a point may lie, in image sizes beyond each border, before it
+counts as a mistake (a wrong ``--image-size``, normalised coordinates read as pixels, a
+detector glitch) rather than a face partly out of frame."""
+
+
+def far_outside(face: np.ndarray, image_size: tuple[float, float]) -> np.ndarray:
+    """``(..., N)`` bool: seen points (confidence > 0) more than :data:`FAR_MARGIN` image
+    sizes outside the ``image_size`` = (w, h) image."""
+    w, h = (float(v) for v in image_size)
+    x, y, c = face[..., 0], face[..., 1], face[..., 2]
+    m = FAR_MARGIN
+    with np.errstate(invalid="ignore"):
+        return (c > 0) & ((x < -m * w) | (x > (1 + m) * w) | (y < -m * h) | (y > (1 + m) * h))
+
+
+def occlude_far_points(face: np.ndarray, image_size: tuple[float, float]
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """``face`` (..., N, 3) with points far outside the image set to confidence 0 (a copy),
+    and the mask of the points that were changed (see :func:`far_outside`)."""
+    face = np.array(face, dtype=float)
+    far = far_outside(face, image_size)
+    face[far, 2] = 0.0
+    return face, far

@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any, BinaryIO
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mocapnet_total.errors import InputError
+from mocapnet_total.errors import InputError, InputWarning
 
 if TYPE_CHECKING:
     from mocapnet_total.bvh import Motion
@@ -65,7 +65,7 @@ _RESERVED = ("frame", "t")  # CSV columns before the channels
 _FRAME_KEYS = ("frame", "t", "channels")  # JSONL keys with a fixed meaning
 
 
-class ChannelFileWarning(UserWarning):
+class ChannelFileWarning(InputWarning):
     """A channel file was readable but not whole (a writer killed mid-line)."""
 
 

@@ -121,6 +121,21 @@ def test_a_frame_without_a_face_returns_the_policy_not_an_exception(fc: FaceCapt
     np.testing.assert_allclose(r.head_rotation, np.eye(3), atol=1e-12)
 
 
+@pytest.mark.parametrize("shift", [10 * SIZE[0], 1e300])
+def test_a_face_far_outside_the_image_counts_as_occluded(faces: np.ndarray,
+                                                          shift: float) -> None:
+    """A face moved ten image widths (or 1e300 px) away is a mistake, not a face: every
+    region follows the policy and every output stays finite."""
+    far = faces[:3].copy()
+    far[:, :, 0] += shift
+    b = FaceCapture(policy="neutral").process_batch(far, SIZE)
+    assert all((v == "neutral").all() for v in b.regions.values())
+    assert np.isfinite(b.values).all() and np.isfinite(b.head_translation).all()
+    near = faces[:3].copy()
+    near[:, :, 0] += 0.5 * SIZE[0]  # half out of frame: still a face
+    assert (FaceCapture().process_batch(near, SIZE).regions["head"] == "ok").all()
+
+
 @pytest.mark.parametrize("bad, message", [
     (np.zeros((68, 3)), "(70, 3)"),
     (np.zeros((70, 2)), "(70, 3)"),

@@ -227,3 +227,63 @@ def test_rejects_non_gzip_with_gz_name(tmp_path: Path) -> None:
     with gzip.open(tmp_path / "ok.jsonl.gz", "wt") as f:
         f.write(HEAD + "\n")
     assert len(read_landmarks(tmp_path / "ok.jsonl.gz")) == 0
+
+
+# --------------------------------------------------------------------------------------
+# Streaming: a capture reads the file block by block (flat memory)
+# --------------------------------------------------------------------------------------
+
+def _joined(blocks: list[LandmarkSequence]) -> dict[str, np.ndarray]:
+    return {k: np.concatenate([getattr(b, k) for b in blocks])
+            for k in ("face", "frames", "timestamps", "body", "face478")}
+
+
+@pytest.mark.parametrize("name", ["seq.jsonl", "seq.jsonl.gz"])
+@pytest.mark.parametrize("block", [1, 4, 1000])
+def test_streamed_blocks_equal_the_whole_file(tmp_path: Path, name: str, block: int) -> None:
+    from mocapnet_total.sources.jsonl import count_frame_lines, iter_landmarks
+
+    seq = _sequence(frames=11)
+    path = tmp_path / name
+    write_landmarks(path, seq)
+    whole = read_landmarks(path)
+    blocks = list(iter_landmarks(path, frames_per_block=block))
+    assert all(len(b) <= block for b in blocks) and blocks[0].image_size == whole.image_size
+    for k, v in _joined(blocks).items():
+        np.testing.assert_array_equal(v, getattr(whole, k), err_msg=k)
+    assert count_frame_lines(path) == len(whole) == 11
+
+
+def test_streamed_cut_gzip_keeps_the_same_complete_frames(tmp_path: Path) -> None:
+    from mocapnet_total.sources.jsonl import iter_landmarks
+
+    path = tmp_path / "seq.jsonl.gz"
+    write_landmarks(path, _sequence(frames=9))
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) * 2 // 3])
+    with pytest.warns(LandmarkFileWarning):
+        whole = read_landmarks(path)
+    with pytest.warns(LandmarkFileWarning):
+        blocks = list(iter_landmarks(path, frames_per_block=2))
+    assert 0 < len(whole) < 9
+    np.testing.assert_array_equal(_joined(blocks)["face"], whole.face)
+
+
+def test_streamed_errors_name_the_right_line_in_a_later_block(tmp_path: Path) -> None:
+    from mocapnet_total.sources.jsonl import iter_landmarks
+
+    path = tmp_path / "seq.jsonl"
+    write_landmarks(path, _sequence(frames=8))
+    lines = path.read_text().splitlines(keepends=True)
+    lines[7] = '{"frame": 6, "t": 0.2, "face": [[1, 2, 3]]}\n'  # line 8, frame 6
+    path.write_text("".join(lines))
+    with pytest.raises(LandmarkFileError) as whole:
+        read_landmarks(path)
+    with pytest.raises(LandmarkFileError) as streamed:
+        list(iter_landmarks(path, frames_per_block=3))
+    assert whole.value.line == streamed.value.line == 8
+    lines = path.read_text().splitlines(keepends=True)
+    lines[7] = lines[3]  # frame 2 again, at the start of the third block: order checked across
+    path.write_text("".join(lines))
+    with pytest.raises(LandmarkFileError, match="must increase"):
+        list(iter_landmarks(path, frames_per_block=3))

@@ -1,8 +1,9 @@
 """Viewing: pure drawing converters, and Rerun recordings read back from disk.
 
 Real Rerun, no mocks: recordings are written to tmp_path and read back with the SDK's
-reader (``rerun.chunk.RrdReader``). No test opens a window: the viewer test runs with no
-display, where ``open_in_viewer`` refuses before starting anything.
+reader (``rerun.chunk.RrdReader``). No test opens a window: the viewer tests run with no
+display, where ``open_in_viewer`` and ``--spawn`` refuse before starting anything, and
+``--connect`` streams to the SDK's own headless ``rerun --save`` server. Telemetry is off.
 """
 
 from __future__ import annotations
@@ -327,7 +328,8 @@ def test_heatmap_and_image_read_back(tmp_path: Path) -> None:
     rows = {f: v for f, _, v in temporal["/video/occluded"]["Points2D:positions"]}
     assert len(rows[0]) == len(occluded) and len(occluded) > 0
     # frame 1 had no image and no reprojection: both are cleared, not left stale
-    assert _frames(temporal["/video/image"]["Image:buffer"]) == [0]
+    assert _frames(temporal["/video/image"]["EncodedImage:blob"]) == [0]
+    assert any(c.startswith("Clear:") for c in temporal["/video/image"])
     assert any(c.startswith("Clear:") for c in temporal["/video/reprojected"])
 
 
@@ -446,6 +448,9 @@ def test_a_capture_recording_has_every_frame_and_the_heatmaps_the_networks_saw(
     assert _frames(temporal["/world/face/gaze"]["Arrows3D:vectors"]) == frames
     scalar = next(e for e in temporal if e.startswith("/signals/"))
     assert _frames(next(iter(temporal[scalar].values()))) == frames
+    # no image in a landmark file: the 2D view still shows detected vs reprojected
+    assert _frames(temporal["/video/landmarks"]["Points2D:positions"]) == frames
+    assert _frames(temporal["/video/reprojected"]["Points2D:positions"]) == frames
     expected = FaceCapture().process_batch(read_landmarks(short).face, seq.image_size)
     for region in ("reye", "leye", "mouth", "head"):
         rows = temporal[f"/heatmaps/{region}"]
@@ -460,3 +465,249 @@ def test_a_capture_recording_has_every_frame_and_the_heatmaps_the_networks_saw(
                 if expected.regions[region][i] == "ok" else not_run_tile()
             assert got.shape[:2] in ((k, k), want.shape[:2])
             np.testing.assert_array_equal(got, want)
+
+
+# --------------------------------------------------------------------------------------
+# Reprojection, image throttling, viewers (spawn / connect), the layout
+# --------------------------------------------------------------------------------------
+
+def _synthetic_face_file(path: Path, n: int = 10, size: tuple[int, int] = (640, 480)
+                         ) -> np.ndarray:
+    """A landmark file of ``n`` rig faces (mean identity, known pose, default camera)."""
+    from mocapnet_total.camera import default_camera
+    from mocapnet_total.face.sampling import SampleConfig, generate, render_faces
+    from mocapnet_total.sources import LandmarkSequence, write_landmarks
+
+    s = generate(n, seed=5, config=SampleConfig(yaw=(-25, 25), pitch=(-10, 10),
+                                                roll=(-8, 8), channel_scale=0.4))
+    cam = default_camera(size)
+    t = np.c_[np.linspace(-0.03, 0.03, n), np.zeros(n), np.full(n, 0.55)]
+    px, _ = render_faces(RIG, s.values.astype(float), np.zeros_like(s.identity, dtype=float),
+                         s.head_rotation.astype(float), t,
+                         np.broadcast_to(cam.as_array(), (n, 4)))
+    write_landmarks(path, LandmarkSequence(np.concatenate([px, np.ones((n, 70, 1))], -1),
+                                           size, fps=30.0))
+    return px
+
+
+def _by_frame(temporal: dict, entity: str, component: str) -> dict[int, np.ndarray]:
+    return {f: np.array(v) for f, _, v in temporal[entity][component]}
+
+
+def test_capture_recording_shows_the_rig_reprojected_onto_the_input(tmp_path: Path) -> None:
+    """A synthetic face: the reprojected rig is logged every frame, beside the detected
+    points and close to them (the fit a user judges), inside the image's outline."""
+    from mocapnet_total.cli import main
+    from mocapnet_total.face.fit import outer_eye_distance
+
+    src = tmp_path / "synthetic.jsonl"
+    px = _synthetic_face_file(src)
+    out = tmp_path / "syn.rrd"
+    assert main(["capture", str(src), "--rrd", str(out), "-q"]) == 0
+    temporal, static = _read(out)
+    frames = list(range(len(px)))
+    reprojected = _by_frame(temporal, "/video/reprojected", "Points2D:positions")
+    detected = _by_frame(temporal, "/video/landmarks", "Points2D:positions")
+    assert sorted(reprojected) == sorted(detected) == frames
+    assert _frames(temporal["/video/residuals"]["LineStrips2D:strips"]) == frames
+    d_outer = outer_eye_distance(px)
+    for f in frames:
+        assert reprojected[f].shape == (70, 2)
+        np.testing.assert_allclose(detected[f], px[f], atol=0.01)  # the file rounds
+        error = np.linalg.norm(reprojected[f] - px[f], axis=1).mean() / d_outer[f]
+        assert error < 0.05, (f, error)  # measured 0.010-0.018 of d_outer
+    assert "Boxes2D:half_sizes" in static["/video/frame"]
+
+
+def test_rrd_image_every_throttles_images_but_not_landmarks(tmp_path: Path) -> None:
+    from mocapnet_total import compositor
+    from mocapnet_total.sources.frames import Frame, FrameSource
+
+    src = tmp_path / "synthetic.jsonl"
+    px = _synthetic_face_file(src, n=8)
+    ramp = np.add.outer(np.arange(48), np.arange(64))[..., None] * np.array([0.5, 1, 1.5])
+    images = np.stack([ramp + 6 * i for i in range(8)]).astype(np.uint8)  # smooth, ≤ 210
+    frames = [Frame(i, i / 30, np.c_[px[i], np.ones(70)], image=images[i]) for i in range(8)]
+    source = FrameSource("synthetic", (640, 480), 30.0, iter(frames), 8, kind="video")
+    out = tmp_path / "every.rrd"
+    compositor.capture(source, compositor.Outputs(rrd=out), ("face",), progress=False,
+                       image_every=3)
+    temporal, _ = _read(out)
+    assert _frames(temporal["/video/image"]["EncodedImage:blob"]) == [0, 3, 6]
+    assert _frames(temporal["/video/landmarks"]["Points2D:positions"]) == list(range(8))
+    assert _frames(temporal["/video/reprojected"]["Points2D:positions"]) == list(range(8))
+    import cv2
+
+    blobs = {f: v for f, _, v in temporal["/video/image"]["EncodedImage:blob"]}
+    media = {f: v for f, _, v in temporal["/video/image"]["EncodedImage:media_type"]}
+    assert media[3] == ["image/jpeg"]
+    decoded = cv2.imdecode(np.array(blobs[3][0], dtype=np.uint8), cv2.IMREAD_COLOR)
+    assert decoded.shape == (48, 64, 3)
+    error = np.abs(decoded.astype(int) - images[3]).mean()
+    assert error < 3 < np.abs(decoded.astype(int) - images[0]).mean(), error
+    assert not any(c.startswith("Clear:") for c in temporal["/video/image"])
+
+
+def test_a_frame_without_a_face_clears_the_2d_landmarks(tmp_path: Path) -> None:
+    from mocapnet_total.cli import main
+    from mocapnet_total.sources import LandmarkSequence, read_landmarks, write_landmarks
+
+    src = tmp_path / "synthetic.jsonl"
+    _synthetic_face_file(src, n=4)
+    seq = read_landmarks(src)
+    face = seq.face.copy()
+    face[2] = 0.0  # frame 2: no face found
+    write_landmarks(src, LandmarkSequence(face, seq.image_size, fps=30.0))
+    out = tmp_path / "lost.rrd"
+    assert main(["capture", str(src), "--rrd", str(out), "-q", "--force"]) == 0
+    temporal, _ = _read(out)
+    assert _frames(temporal["/video/landmarks"]["Points2D:positions"]) == [0, 1, 3]
+    for entity in ("/video/landmarks", "/video/occluded", "/video/reprojected"):
+        clears = [f for c, rows in temporal[entity].items() if c.startswith("Clear:")
+                  for f, _, _ in rows]
+        assert 2 in clears, entity
+
+
+def test_the_blueprint_lays_out_3d_image_heatmaps_and_plots(tmp_path: Path) -> None:
+    from rerun.chunk import RrdReader
+
+    out = tmp_path / "layout.rrd"
+    rerun_log.close_recording(rerun_log.new_recording(out))
+    reader = RrdReader(out)
+    (blueprint,) = reader.blueprints()
+    views = set()
+    for chunk in reader.stream(store=blueprint):
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:class_identifier" in batch.schema.names:
+            kind = batch.column("ViewBlueprint:class_identifier").to_pylist()[0][0]
+            origin = batch.column("ViewBlueprint:space_origin").to_pylist()[0][0]
+            views.add((kind, origin))
+    assert ("3D", "world") in views and ("2D", "video") in views
+    assert ("TimeSeries", "signals") in views
+    assert {("2D", f"heatmaps/{r}") for r in ("head", "reye", "leye", "mouth")} <= views
+
+
+def test_rerun_url_accepts_viewer_urls_and_ports() -> None:
+    assert rerun_log.rerun_url("9876") == "rerun+http://127.0.0.1:9876/proxy"
+    url = "rerun+http://192.168.1.5:9000/proxy"
+    assert rerun_log.rerun_url(url) == url
+    assert rerun_log.rerun_url("rerun://example.org/proxy") == "rerun://example.org/proxy"
+    for bad in ("http://127.0.0.1:9876/proxy", "rerun+http://127.0.0.1:9876/",
+                "rerun+http://:9876/proxy", "rerun+http://127.0.0.1:99999/proxy", "x"):
+        with pytest.raises(InputError, match=r"proxy|Rerun gRPC URL"):
+            rerun_log.rerun_url(bad)
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _short_landmarks(tmp_path: Path, n: int = 12) -> Path:
+    from importlib import resources
+
+    from mocapnet_total.sources import read_landmarks, write_landmarks
+
+    src = resources.files("mocapnet_total.samples").joinpath("landmarks",
+                                                             "single_face.jsonl.gz")
+    short = tmp_path / "short.jsonl"
+    write_landmarks(short, read_landmarks(src)[:n])
+    return short
+
+
+@pytest.mark.filterwarnings("ignore:RRD file has no footer")  # a stream saved as it came
+def test_connect_streams_to_a_running_viewer_server(tmp_path: Path) -> None:
+    """capture --connect URL alone (no file output) to a real gRPC server: the SDK's own
+    ``rerun --save`` (headless: it receives and writes, opens no window)."""
+    import signal
+    import socket
+    import subprocess
+    import time
+
+    from mocapnet_total.cli import main
+
+    exe = rerun_log.viewer_executable()
+    assert exe is not None
+    port = _free_port()
+    received = tmp_path / "received.rrd"
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    server = subprocess.Popen([exe, "--port", str(port), "--save", str(received)],
+                              env=env | {"RERUN_TELEMETRY_ENABLED": "false"},
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 20
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+                break
+            except OSError:
+                assert server.poll() is None and time.monotonic() < deadline, "no server"
+                time.sleep(0.1)
+        short = _short_landmarks(tmp_path)
+        assert main(["capture", str(short), "--connect", f"rerun+http://127.0.0.1:{port}/proxy",
+                     "-q"]) == 0
+        time.sleep(0.5)
+    finally:
+        server.send_signal(signal.SIGINT)
+        try:
+            server.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            server.wait()
+    temporal, _ = _read(received)
+    frames = list(range(12))
+    assert _frames(temporal["/world/skeleton/body"]["LineStrips3D:strips"]) == frames
+    assert _frames(temporal["/heatmaps/mouth"]["Image:buffer"]) == frames
+    assert _frames(temporal["/video/reprojected"]["Points2D:positions"]) == frames
+    assert not list(tmp_path.glob("*.bvh"))
+
+
+def test_connect_to_nothing_is_one_line_at_once_and_writes_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import time
+
+    from mocapnet_total.cli import main
+
+    short = _short_landmarks(tmp_path, 4)
+    bvh = tmp_path / "out.bvh"
+    start = time.monotonic()
+    code = main(["capture", str(short), "--bvh", str(bvh), "--rrd", str(tmp_path / "o.rrd"),
+                 "--connect", str(_free_port()), "-q"])
+    assert code == 1 and time.monotonic() - start < 5.0
+    err = capsys.readouterr().err
+    assert "no Rerun viewer is listening at rerun+http://127.0.0.1:" in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert not bvh.exists() and not (tmp_path / "o.rrd").exists()
+    assert main(["capture", str(short), "--connect", "http://127.0.0.1:9876", "-q"]) == 1
+    assert "not a Rerun gRPC URL" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="display check is Linux's")
+def test_spawn_without_a_display_is_one_line_and_writes_nothing(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from mocapnet_total.cli import main
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    short = _short_landmarks(tmp_path, 4)
+    assert main(["capture", str(short), "--spawn", "--bvh", str(tmp_path / "o.bvh"),
+                 "-q"]) == 1
+    err = capsys.readouterr().err
+    assert "cannot start the Rerun viewer here (no display)" in err and err.count("\n") == 1
+    assert not (tmp_path / "o.bvh").exists()
+    assert main(["demo", "--out", str(tmp_path / "demo"), "--spawn", "-q"]) == 1
+    assert not (tmp_path / "demo" / "demo.bvh").exists()
+
+
+def test_nothing_to_write_names_the_viewer_options(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    from mocapnet_total.cli import main
+
+    assert main(["capture", str(_short_landmarks(tmp_path, 2)), "-q"]) == 1
+    assert "--spawn, --connect" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["capture", "x.jsonl", "--rrd", "x.rrd", "--rrd-image-every", "0"])

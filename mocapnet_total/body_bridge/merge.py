@@ -36,7 +36,7 @@ from mocapnet_total.armature import (
     rotation_order,
 )
 from mocapnet_total.bvh import Motion
-from mocapnet_total.errors import InputError
+from mocapnet_total.errors import InputError, InputWarning
 from mocapnet_total.face.channels import NAMES as FACE_NAMES
 from mocapnet_total.sinks import SUFFIXES, ChannelTable, read_channels
 
@@ -55,7 +55,7 @@ HEAD = "head"
 _FRAME_TIME_RTOL = 1e-4
 
 
-class MergeWarning(UserWarning):
+class MergeWarning(InputWarning):
     """The face and body do not line up exactly (frame count or frame time)."""
 
 

@@ -47,7 +47,7 @@ from tqdm import tqdm
 from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, default_camera, project
 from mocapnet_total.errors import InputError
 from mocapnet_total.evaluate.synthetic import rotation_angle
-from mocapnet_total.face.capture import FaceBatch, FaceCapture
+from mocapnet_total.face.capture import FaceBatch, FaceCapture, reproject
 from mocapnet_total.face.fit import (
     CONFIDENCE_THRESHOLD,
     fit_face,
@@ -55,9 +55,7 @@ from mocapnet_total.face.fit import (
     procrustes_nme,
 )
 from mocapnet_total.face.head_pose import viewing_rotation
-from mocapnet_total.face.identity import identity_basis
-from mocapnet_total.face.rig import Rig, load_rig
-from mocapnet_total.face.sampling import render_faces
+from mocapnet_total.face.rig import load_rig
 from mocapnet_total.face.tasks import TASKS, left_eye_channels
 from mocapnet_total.landmarks import LEFT_EYE, N_IBUG, RIGHT_EYE
 from mocapnet_total.smoothing import OneEuroConfig
@@ -291,19 +289,6 @@ def rigid_fit(points: np.ndarray, camera: Camera, model: np.ndarray | None = Non
 # FaceCapture → rig
 # --------------------------------------------------------------------------------------
 
-def capture_reprojection(batch: FaceBatch, camera: Camera, rig: Rig | None = None
-                         ) -> np.ndarray:
-    """Pixels (N, 70, 2) of the rig posed by FaceCapture's output (mean identity)."""
-    rig = rig or load_rig()
-    col = {n: i for i, n in enumerate(batch.channel_names)}
-    values = batch.values[:, [col[c.name] for c in rig.channels]]
-    n = len(batch)
-    identity = np.zeros((n, len(identity_basis().names)))
-    px, _ = render_faces(rig, values, identity, batch.head_rotation, batch.head_translation,
-                         np.broadcast_to(camera.as_array(), (n, 4)))
-    return px
-
-
 def _summary(values: Sequence[float]) -> dict:
     v = np.asarray(values, dtype=float)
     if not len(v):
@@ -345,9 +330,9 @@ def evaluate_set(rs: RealSet, fc: FaceCapture, fc_smooth: FaceCapture | None = N
         return out
     # 1. FaceCapture (all frames, so held values and the filter see the real clock)
     batch = _run_capture(fc, rs, camera)
-    px_capture = capture_reprojection(batch, camera, rig)[rs.keep]
+    px_capture = reproject(batch, camera, rig)[rs.keep]
     refined = _run_capture(fc_refined, rs, camera) if fc_refined is not None else None
-    px_refined = (capture_reprojection(refined, camera, rig)[rs.keep] if refined is not None
+    px_refined = (reproject(refined, camera, rig)[rs.keep] if refined is not None
                   else None)
     # 2. the rigid baseline and 3. the rig fit, face by face (warm-started along a video)
     nme: dict[str, list[float]] = {m: [] for m in methods}
@@ -636,7 +621,6 @@ __all__ = [
     "METHODS",
     "RealSet",
     "RigidFit",
-    "capture_reprojection",
     "compare_rotations",
     "default_inputs",
     "evaluate_real",

@@ -10,6 +10,7 @@ the angle between predicted and true gaze vectors; channel errors are absolute d
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -17,6 +18,7 @@ import numpy as np
 from mocapnet_total.camera import CAMERA_FROM_BVH
 from mocapnet_total.face.capture import FaceCapture
 from mocapnet_total.face.channels import BY_NAME
+from mocapnet_total.face.head_pose import neck1_from_head_rotation
 from mocapnet_total.face.rig import load_rig
 from mocapnet_total.face.sampling import REGION_POINTS, SampleConfig, Samples, generate
 
@@ -79,8 +81,16 @@ def _run(fc: FaceCapture, s: Samples) -> tuple[object, float]:
 
 
 def evaluate_synthetic(n: int = 2000, fc: FaceCapture | None = None, refine: int = 0,
-                       noise_levels: tuple[float, ...] = NOISE_LEVELS) -> dict:
-    """The report: per noise level, errors of FaceCapture and of the PnP baseline."""
+                       noise_levels: tuple[float, ...] = NOISE_LEVELS,
+                       plots: str | Path | None = None) -> dict:
+    """The report: per noise level, errors of FaceCapture and of the PnP baseline.
+
+    Per level: means and medians, the same split by |yaw| bin (``by_yaw``), the mean
+    absolute error of every estimated face channel (``channel_mae_deg``, the neck1
+    angles from the true head rotation) and each face's head-pose, solvePnP and gaze
+    error (``per_face``, for the cumulative curves). ``plots``: a folder for the PNGs of
+    :func:`mocapnet_total.evaluate.plots.write_synthetic_plots` (listed under "plots").
+    """
     fc = fc or FaceCapture(policy="neutral", refine=refine)
     # Frames here are unrelated stills: give each its own camera batch, no holding.
     report: dict = {"n": n, "seed": EVAL_SEED, "yaw": [-60, 60], "pitch": [-30, 30],
@@ -94,9 +104,23 @@ def evaluate_synthetic(n: int = 2000, fc: FaceCapture | None = None, refine: int
         gaze_r = vector_angle(r["gaze"]["right"], s.gaze[:, 0])
         gaze_l = vector_angle(r["gaze"]["left"], s.gaze[:, 1])
         truth = {c: s.values[:, i] for i, c in enumerate(s.channel_names)}
-        mae = {c: float(np.abs(r["values"][:, names.index(c)] - truth[c]).mean())
-               for c in truth if c in names and BY_NAME[c].estimated}
+        neck = neck1_from_head_rotation(s.head_rotation.astype(float))
+        truth.update({f"neck1_{a}rotation": neck[:, k] for k, a in enumerate("ZXY")})
+        abs_err = {c: np.abs(r["values"][:, names.index(c)] - truth[c])
+                   for c in names if c in truth and BY_NAME[c].estimated}
+        mae = {c: float(e.mean()) for c, e in abs_err.items()}
+        gaze = (gaze_r + gaze_l) / 2.0
         yaw = np.abs(np.degrees(np.arcsin(np.clip(-s.head_rotation[:, 2, 0], -1, 1))))
+        by_yaw = {}
+        for k, (a, b) in enumerate(YAW_BINS):
+            last = k == len(YAW_BINS) - 1
+            sel = (yaw >= a) & ((yaw <= b) if last else (yaw < b))
+            if sel.any():
+                by_yaw[f"{a}-{b}"] = {
+                    "faces": int(sel.sum()), "head_deg_mean": float(head[sel].mean()),
+                    "pnp_head_deg_mean": float(pnp[sel].mean()),
+                    "gaze_deg_mean": float(gaze[sel].mean()),
+                    "jaw_open_deg_mean": float(abs_err["jaw_Xrotation"][sel].mean())}
         report["noise_levels"][f"{noise:.3f}"] = {
             "head_deg_mean": float(head.mean()), "head_deg_median": float(np.median(head)),
             "pnp_head_deg_mean": float(pnp.mean()),
@@ -106,13 +130,18 @@ def evaluate_synthetic(n: int = 2000, fc: FaceCapture | None = None, refine: int
             "translation_mm_mean": float(np.linalg.norm(
                 r["head_translation"] - s.head_translation, axis=1).mean() * 1000),
             "channel_mae_deg": {k: round(v, 3) for k, v in mae.items()},
-            "head_deg_by_yaw": {f"{a}-{b}": float(head[(yaw >= a) & (yaw < b)].mean())
-                                for a, b in YAW_BINS if ((yaw >= a) & (yaw < b)).any()},
-            "pnp_head_deg_by_yaw": {f"{a}-{b}": float(pnp[(yaw >= a) & (yaw < b)].mean())
-                                    for a, b in YAW_BINS if ((yaw >= a) & (yaw < b)).any()},
+            "gaze_deg_median": float(np.median(gaze)),
+            "by_yaw": by_yaw,
             "seconds_per_face": seconds / n,  # one camera per face: not a throughput
+            "per_face": {"head_deg": np.round(head, 3).tolist(),
+                         "pnp_head_deg": np.round(pnp, 3).tolist(),
+                         "gaze_deg": np.round(gaze, 3).tolist()},
         }
     report["occlusion"] = _occlusion(fc, n)
+    if plots is not None:
+        from mocapnet_total.evaluate.plots import write_synthetic_plots
+
+        report["plots"] = [str(p) for p in write_synthetic_plots(report, plots)]
     return report
 
 
@@ -144,18 +173,59 @@ def _region_of(channel: str) -> str:
     return BY_NAME[channel].region
 
 
+REGION_ORDER = ("head", "reye", "leye", "mouth")
+REFERENCE_NOISE = 0.015
+"""The noise level of the README's goals and of the model cards' held-out R²."""
+
+
+def reference_level(report: dict) -> str:
+    """The report's key for the reference noise level (or its first level)."""
+    levels = list(report["noise_levels"])
+    return next((k for k in levels if abs(float(k) - REFERENCE_NOISE) < 1e-9), levels[0])
+
+
 def markdown(report: dict) -> str:
-    rows = [f"{report['n']} unseen faces per level, yaw ±60°, pitch ±30°; refine = "
-            f"{report.get('refine', 0)}", "",
+    levels = report["noise_levels"]
+    rows = [f"{report['n']} unseen faces (identities never seen in training) per level, "
+            f"yaw ±60°, pitch ±30°; refine = {report.get('refine', 0)}", "",
             "| noise (d_outer) | head pose mean (°) | solvePnP mean (°) | gaze mean (°) | "
-            "jaw open MAE (°) | translation (mm) |", "|---|---|---|---|---|---|"]
-    for level, r in report["noise_levels"].items():
+            "jaw open MAE (°) | translation (mm) | faces/s |", "|---|---|---|---|---|---|---|"]
+    for level, r in levels.items():
         rows.append(f"| {float(level):.1%} | {r['head_deg_mean']:.2f} | "
                     f"{r['pnp_head_deg_mean']:.2f} | {r['gaze_deg_mean']:.2f} | "
-                    f"{r['jaw_open_deg_mean']:.2f} | {r['translation_mm_mean']:.1f} |")
+                    f"{r['jaw_open_deg_mean']:.2f} | {r['translation_mm_mean']:.1f} | "
+                    f"{1.0 / r['seconds_per_face']:.0f} |")
+    ref = reference_level(report)
+    rows += ["", f"By head yaw, noise {float(ref):.1%} of d_outer:", "",
+             r"| \|yaw\| (°) | faces | head pose mean (°) | solvePnP mean (°) | "
+             "gaze mean (°) | jaw open MAE (°) |", "|---|---|---|---|---|---|"]
+    for b, r in levels[ref]["by_yaw"].items():
+        rows.append(f"| {b.replace('-', '–')} | {r['faces']} | {r['head_deg_mean']:.2f} | "
+                    f"{r['pnp_head_deg_mean']:.2f} | {r['gaze_deg_mean']:.2f} | "
+                    f"{r['jaw_open_deg_mean']:.2f} |")
+    bins = list(dict.fromkeys(b for r in levels.values() for b in r["by_yaw"]))
+    rows += ["", "Head pose mean error (°) by head yaw and noise, ours / solvePnP:", "",
+             r"| \|yaw\| (°) | " + " | ".join(f"{float(k):.1%}" for k in levels) + " |",
+             "|---|" + "---|" * len(levels)]
+    for b in bins:
+        cells = [f"{r['by_yaw'][b]['head_deg_mean']:.2f} / "
+                 f"{r['by_yaw'][b]['pnp_head_deg_mean']:.2f}" if b in r["by_yaw"] else "–"
+                 for r in levels.values()]
+        rows.append(f"| {b.replace('-', '–')} | " + " | ".join(cells) + " |")
+    channels = list(dict.fromkeys(c for r in levels.values() for c in r["channel_mae_deg"]))
+    channels.sort(key=lambda c: REGION_ORDER.index(_region_of(c)))  # stable: rig order within
+    rows += ["", "Mean absolute error per channel (°):", "",
+             "| region | channel | " + " | ".join(f"{float(k):.1%}" for k in levels) + " |",
+             "|---|---|" + "---|" * len(levels)]
+    for c in channels:
+        cells = [f"{r['channel_mae_deg'][c]:.2f}" if c in r["channel_mae_deg"] else "–"
+                 for r in levels.values()]
+        rows.append(f"| {_region_of(c)} | `{c}` | " + " | ".join(cells) + " |")
     rows += ["", "| masked region | other regions' largest change | head pose mean (°) | "
              "solvePnP mean (°) |", "|---|---|---|---|"]
     for region, r in report["occlusion"].items():
         rows.append(f"| {region} | {r['other_regions_max_change']:g} | "
                     f"{r['head_deg_mean']:.2f} | {r['pnp_head_deg_mean']:.2f} |")
+    if report.get("plots"):
+        rows += ["", "Plots: " + ", ".join(report["plots"])]
     return "\n".join(rows)

@@ -19,6 +19,7 @@ The default camera, when none is given: f = the image's larger side, centred.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -27,7 +28,7 @@ import numpy as np
 from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, default_camera
 from mocapnet_total.errors import InputError, MocapnetError
 from mocapnet_total.face import channels as ch
-from mocapnet_total.face.descriptor import MAX_MISSING, ensrm, ensrm_left_eye
+from mocapnet_total.face.descriptor import MAX_MISSING, RegionDescriptor, ensrm
 from mocapnet_total.face.ensemble import RegionModel, load_region
 from mocapnet_total.face.head_pose import (
     face_centre,
@@ -37,7 +38,7 @@ from mocapnet_total.face.head_pose import (
     solve_translation,
     viewing_rotation,
 )
-from mocapnet_total.face.rig import eye_directions, load_rig
+from mocapnet_total.face.rig import Rig, eye_directions, load_rig
 from mocapnet_total.face.tasks import (
     HEAD_TARGET,
     TASKS,
@@ -45,11 +46,12 @@ from mocapnet_total.face.tasks import (
     left_eye_channels,
     mirror_signs,
 )
-from mocapnet_total.landmarks import N_FACE
+from mocapnet_total.landmarks import N_FACE, mirror_points, occlude_far_points
 from mocapnet_total.smoothing import OneEuro, OneEuroConfig
 
 REGION_NAMES = ("head", "reye", "leye", "mouth")
 Policy = Literal["hold", "neutral"]
+_PARALLEL_MIN_FRAMES = 256  # below this, threads cost more than they save
 DEFAULT_TRANSLATION = np.array([0.0, 0.0, 0.6])  # metres: where a never-seen head is put
 _GAZE = {"eye.r_Xrotation", "eye.r_Yrotation", "eye.l_Xrotation", "eye.l_Yrotation"}
 
@@ -104,6 +106,8 @@ class FaceCapture:
     channel and the identity) from the network's answer on each frame whose head region
     ran: far more accurate head pose (the identity is estimated, not assumed), at
     ~0.1 s a frame instead of ~1 ms — for offline work (see the README's numbers).
+    ``threads`` > 1 runs the region models side by side on large batches (one
+    onnxruntime thread each); single frames always run on one thread.
     State (held values, filter) carries from call to call; ``reset()`` clears it.
     """
 
@@ -118,8 +122,12 @@ class FaceCapture:
         self.threshold, self.max_missing = float(threshold), float(max_missing)
         self.policy, self.eyes_together = policy, eyes_together
         self.refine = int(refine)
+        # One onnxruntime thread per model; ``threads`` > 1 runs the models side by side.
         self.models: dict[str, RegionModel] = {
-            name: load_region(name, models_dir, threads) for name in TASKS}
+            name: load_region(name, models_dir, 1) for name in TASKS}
+        self._pool = (ThreadPoolExecutor(min(int(threads), len(TASKS)),
+                                         thread_name_prefix="facecapture")
+                      if int(threads) > 1 else None)
         for name, model in self.models.items():
             size = model.card.get("descriptor", {}).get("size")
             stale_head = name == "head" and model.card.get("target") != HEAD_TARGET
@@ -169,37 +177,34 @@ class FaceCapture:
     def process_batch(self, points: np.ndarray, image_size: tuple[float, float],
                       camera: Camera | Sequence[float] | None = None,
                       timestamps: Sequence[float] | np.ndarray | None = None) -> FaceBatch:
-        """Frames in order: ``points`` (N, 70, 3). Held values flow from frame to frame."""
-        pts = self._validate(points)
+        """Frames in order: ``points`` (N, 70, 3). Held values flow from frame to frame.
+
+        Points more than one image size outside the ``image_size`` image count as
+        occluded (:func:`mocapnet_total.landmarks.far_outside`).
+        """
+        # points more than an image size outside the image are mistakes, not a face
+        # partly out of frame: occluded, as the file readers do (landmarks.far_outside)
+        pts, _ = occlude_far_points(self._validate(points), image_size)
         n = len(pts)
         cam = _camera(camera, image_size)
         intr = np.broadcast_to(cam.as_array(), (n, 4))
         values = np.zeros((n, len(self.channel_names)))
         status = {r: np.full(n, "ok", dtype="<U7") for r in REGION_NAMES}
         descriptors = {}
-        # 1–3. descriptors, one network call per region, the left eye through the mirror
+        # 1–3. descriptors, one network call per model (both eyes in one, the left eye
+        # through the mirror)
+        results = self._run_models(pts)
         for region in REGION_NAMES:
-            model = self.models["reye" if region == "leye" else region]
-            task = TASKS[model.name]
-            if region == "leye":
-                d = ensrm_left_eye(pts, threshold=self.threshold, variant=model.variant)
-            else:
-                d = ensrm(pts, task.region, threshold=self.threshold, variant=model.variant)
-            usable = (d.missing_fraction <= self.max_missing) & d.frame_ok
-            out = np.zeros((n, len(task.channels)))
-            out[usable] = model.predict(d.flat()[usable])
+            d, ok, out = results[region]
             if region == "leye":
                 out *= mirror_signs()
-            if region == "head" and usable.any():  # relative to the viewing ray → camera
-                ray = viewing_rotation(face_centre(pts[usable], self._centre, self.threshold),
-                                       intr[usable])
-                out[usable] = neck1_from_head_rotation(
-                    ray @ head_rotation_from_neck1(out[usable]))
-            matrix = d.matrix.copy()
-            matrix[~usable] = 0.0
-            descriptors[region] = matrix
+            if region == "head" and ok.any():  # relative to the viewing ray → camera
+                ray = viewing_rotation(face_centre(pts[ok], self._centre, self.threshold),
+                                       intr[ok])
+                out[ok] = neck1_from_head_rotation(ray @ head_rotation_from_neck1(out[ok]))
+            descriptors[region] = d.matrix if ok.all() else d.matrix * ok[:, None, None]
             values[:, self._out_cols[region]] = out
-            status[region][~usable] = "missing"
+            status[region][~ok] = "missing"
         # 4. eyes move together: an eye that did not run copies the one that did
         if self.eyes_together:
             self._fill_eye(values, status)
@@ -224,6 +229,54 @@ class FaceCapture:
                          {"right": gaze[:, 0], "left": gaze[:, 1]}, status, descriptors)
 
     # ----------------------------------------------------------------------------------
+    def _run_model(self, model_name: str, pts: np.ndarray
+                   ) -> dict[str, tuple[RegionDescriptor, np.ndarray, np.ndarray]]:
+        """One model's regions: descriptor, usable frames and (N, C) degrees (zeros where
+        it did not run), with one network call. Both eyes go through the right-eye model
+        in one pass: frames are independent in :func:`ensrm`, so stacking the mirrored
+        face under the real one gives exactly the two eyes' separate descriptors."""
+        n = len(pts)
+        model = self.models[model_name]
+        region = TASKS[model_name].region
+        if model_name == "reye":
+            both = ensrm(np.concatenate([pts, mirror_points(pts, 0.0)]), region,
+                         threshold=self.threshold, variant=model.variant)
+            desc = {name: RegionDescriptor(both.region, both.matrix[rows], both.visible[rows],
+                                           both.missing_fraction[rows], both.aligned[rows],
+                                           both.frame_ok[rows])
+                    for name, rows in (("reye", slice(0, n)), ("leye", slice(n, 2 * n)))}
+        else:
+            desc = {model_name: ensrm(pts, region, threshold=self.threshold,
+                                      variant=model.variant)}
+        usable = {r: (d.missing_fraction <= self.max_missing) & d.frame_ok
+                  for r, d in desc.items()}
+        if all(m.all() for m in usable.values()):  # the common case: no row selection
+            pred = model.predict(np.concatenate([d.flat() for d in desc.values()])
+                                 if len(desc) > 1 else desc[model_name].flat())
+            pred = pred.astype(np.float64)
+            return {r: (d, usable[r], pred[k * n:(k + 1) * n])
+                    for k, (r, d) in enumerate(desc.items())}
+        pred = model.predict(np.concatenate([d.flat()[usable[r]] for r, d in desc.items()]))
+        out, start = {}, 0
+        for r, d in desc.items():
+            o = np.zeros((n, len(model.channels)))
+            k = int(usable[r].sum())
+            o[usable[r]] = pred[start:start + k]
+            start += k
+            out[r] = (d, usable[r], o)
+        return out
+
+    def _run_models(self, pts: np.ndarray
+                    ) -> dict[str, tuple[RegionDescriptor, np.ndarray, np.ndarray]]:
+        """All regions; on a large batch the three models run side by side in threads
+        (numpy and onnxruntime release the GIL), so two cores share the work."""
+        names = ("head", "reye", "mouth")
+        if self._pool is None or len(pts) < _PARALLEL_MIN_FRAMES:
+            parts = [self._run_model(name, pts) for name in names]
+        else:
+            parts = list(self._pool.map(lambda name: self._run_model(name, pts), names))
+        return {r: v for part in parts for r, v in part.items()}
+
     def _validate(self, points: np.ndarray) -> np.ndarray:
         try:
             pts = np.asarray(points, dtype=float)
@@ -332,6 +385,23 @@ def _camera(camera: Camera | Sequence[float] | None, image_size: tuple[float, fl
         raise InputError(f"camera must be (fx, fy, cx, cy) with positive focal lengths, "
                          f"got {camera!r}")
     return Camera(*vals)
+
+
+def reproject(batch: FaceBatch, camera: Camera, rig: Rig | None = None) -> np.ndarray:
+    """Pixels (N, 70, 2) of the rig posed by a batch's channels and head pose, with the
+    mean identity (FaceCapture estimates none): what the output says the face looks like,
+    to lay over the detected landmarks."""
+    from mocapnet_total.face.identity import identity_basis
+    from mocapnet_total.face.sampling import render_faces  # scipy: only when asked for
+
+    rig = rig or load_rig()
+    col = {n: i for i, n in enumerate(batch.channel_names)}
+    values = batch.values[:, [col[c.name] for c in rig.channels]]
+    n = len(batch)
+    identity = np.zeros((n, len(identity_basis().names)))
+    px, _ = render_faces(rig, values, identity, batch.head_rotation, batch.head_translation,
+                         np.broadcast_to(camera.as_array(), (n, 4)))
+    return px
 
 
 def gaze_target(result: FaceResult, surface: np.ndarray | tuple) -> dict[str, np.ndarray | None]:

@@ -61,6 +61,12 @@ to lid) right there, so pixel noise flips their sign; the horizontal reading is 
 exactly there (and wraps where the paper's is smooth). Same K×K size, same [−1, 1] range,
 no redundant half; which one the networks use is recorded in each model card."""
 
+MIN_SCALE_PX = 1e-3
+"""A region whose scale segments are shorter than this (pixels) has no defined frame."""
+MAX_DIAGONAL = 1e3
+"""Scaled root distances are capped here (a thousand face scales: no face reaches it), so
+degenerate input cannot overflow the float32 matrix."""
+
 _CHUNK = 8192  # frames per block: keeps the (frames, pairs) temporaries in cache
 
 
@@ -267,12 +273,13 @@ def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal,
     if dual is not None:
         dual *= both
     # 4. diagonal: distance of each entry from the root (the origin)
-    frame_ok = (vis_src[:, plan.required].all(axis=1) & (scale > 0)
+    frame_ok = (vis_src[:, plan.required].all(axis=1) & (scale > MIN_SCALE_PX)
                 & (aligned | (plan.align_m is None)))
     dist = np.hypot(px, py)
     if diagonal == "scaled":
         good = frame_ok[:, None] & visible
         dist = np.divide(dist, scale[:, None], out=np.zeros_like(dist), where=good)
+        np.minimum(dist, MAX_DIAGONAL, out=dist)
     else:
         dist = np.where(visible & vis_src[:, plan.root_m, None], dist, 0.0)
     # assemble the symmetric matrix: one gather from [pairs, diagonal]
@@ -302,10 +309,14 @@ def ensrm(points: np.ndarray, region: Region, *, threshold: float = OCCLUSION_TH
         raise InputError(f"threshold must be finite, got {threshold!r}")
     p, single = _as_frames(points)
     plan = _plan(region)
-    parts = [_block(p[i:i + _CHUNK], plan, float(threshold), diagonal, variant)
-             for i in range(0, max(p.shape[0], 1), _CHUNK)]
-    matrix, visible, missing, aligned, frame_ok = (
-        np.concatenate(a) for a in zip(*parts, strict=True))
+    if p.shape[0] <= _CHUNK:  # one block (a single frame above all): no copies
+        matrix, visible, missing, aligned, frame_ok = _block(p, plan, float(threshold),
+                                                             diagonal, variant)
+    else:
+        parts = [_block(p[i:i + _CHUNK], plan, float(threshold), diagonal, variant)
+                 for i in range(0, p.shape[0], _CHUNK)]
+        matrix, visible, missing, aligned, frame_ok = (
+            np.concatenate(a) for a in zip(*parts, strict=True))
     if single:
         matrix, visible, missing, aligned, frame_ok = (
             a[0] for a in (matrix, visible, missing, aligned, frame_ok))

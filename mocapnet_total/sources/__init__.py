@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from mocapnet_total.errors import LandmarkFileError
+from mocapnet_total.landmarks import far_outside, occlude_far_points
 from mocapnet_total.sources._checks import PathArg
 from mocapnet_total.sources.jsonl import (
     LandmarkWriter,
@@ -66,6 +67,8 @@ __all__ = [
     "LandmarkSequence",
     "LandmarkWriter",
     "MocapnetCsv",
+    "far_outside",
+    "occlude_far_points",
     "parse_landmarks",
     "parse_mocapnet_csv",
     "parse_openpose_frame",

@@ -23,6 +23,7 @@ import gzip
 import json
 import warnings
 import zlib
+from collections.abc import Iterator
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
@@ -170,35 +171,117 @@ def write_landmarks(path: PathArg, seq: LandmarkSequence) -> None:
                     **{k: getattr(seq, k)[i] for k in parts})
 
 
-def _gunzip(data: bytes, path: Path) -> tuple[bytes, bool]:
-    """Everything a gzip stream holds, even cut short; and whether it was cut.
+STREAM_BYTES = 1 << 20  # file bytes read at a time when streaming
+STREAM_FRAMES = 2048  # frames per block when streaming
 
-    ``gzip.open`` raises on a cut stream and loses what it had buffered; a bare
-    decompressor hands back all that the writer's per-frame sync flushes made complete.
-    """
-    out, cut = [], False
-    while data:
-        z = zlib.decompressobj(16 + zlib.MAX_WBITS)
-        try:
-            out.append(z.decompress(data))
-        except zlib.error as e:
-            raise LandmarkFileError(f"not a readable gzip file ({e})", path) from None
-        if not z.eof:
+
+def _file_bytes(path: Path) -> Iterator[bytes]:
+    """The file's bytes, decompressed when gzipped, a piece at a time. A gzip stream
+    cut short ends the pieces with ``b""`` as a marker, after all it held."""
+    with path.open("rb") as f:
+        if not is_gzip_path(path):
+            while chunk := f.read(STREAM_BYTES):
+                yield chunk
+            return
+        z, in_member = zlib.decompressobj(16 + zlib.MAX_WBITS), False
+        while raw := f.read(STREAM_BYTES):
+            while raw:
+                in_member = True
+                try:
+                    out = z.decompress(raw)
+                except zlib.error as e:
+                    raise LandmarkFileError(f"not a readable gzip file ({e})", path) from None
+                if out:
+                    yield out
+                if not z.eof:
+                    break  # the member goes on in the next read
+                raw = z.unused_data  # a further gzip member, as `cat a.gz b.gz` makes
+                z, in_member = zlib.decompressobj(16 + zlib.MAX_WBITS), False
+        if in_member:  # the file ends inside a member
+            yield b""
+
+
+def count_frame_lines(path: PathArg) -> int:
+    """Frame lines in a landmark file (newlines after the header's), without parsing:
+    the length of a streamed capture, for its progress bar."""
+    n = 0
+    for piece in _file_bytes(Path(path)):
+        n += piece.count(b"\n")
+    return max(n - 1, 0)
+
+
+def iter_landmarks(path: PathArg, frames_per_block: int = STREAM_FRAMES
+                   ) -> Iterator[LandmarkSequence]:
+    """A landmark file as consecutive :class:`LandmarkSequence` blocks, read as it goes,
+    so memory stays flat however long the file. Same checks, errors and warnings as
+    :func:`read_landmarks` (which equals all blocks joined); the first block carries the
+    header's image size and fps even when the file has no frames."""
+    path = Path(path)
+    pieces = _file_bytes(path)
+    buffer, cut, header = b"", False, None
+    for piece in pieces:
+        if piece == b"":
             cut = True
             break
-        data = z.unused_data  # a further gzip member, as `cat a.gz b.gz` makes
-    return b"".join(out), cut
+        buffer += piece
+        if header is None:
+            if b"\n" not in buffer:
+                continue
+            head, buffer = buffer.split(b"\n", 1)
+            header = _decode(head, path) + "\n"
+            _parse_header(header, path)  # errors at once, not after the first block
+            line_no, last_frame, timed, yielded = 2, None, None, False
+        while buffer.count(b"\n") >= frames_per_block:
+            cut_at = _nth_newline(buffer, frames_per_block)
+            block, buffer = buffer[:cut_at + 1], buffer[cut_at + 1:]
+            seq = parse_landmarks(header + _decode(block, path), path, first_line=line_no)
+            last_frame, timed = _check_join(seq, last_frame, timed, path, line_no)
+            line_no += frames_per_block
+            yielded = True
+            yield seq
+    if header is None:  # no complete header line: let the whole-file parser say why
+        yield parse_landmarks(_decode(buffer, path), path, cut=cut)
+        return
+    seq = parse_landmarks(header + _decode(buffer, path), path, cut=cut, first_line=line_no)
+    _check_join(seq, last_frame, timed, path, line_no)
+    if len(seq) or not yielded:  # no empty block after real ones
+        yield seq
+
+
+def _nth_newline(data: bytes, n: int) -> int:
+    pos = -1
+    for _ in range(n):
+        pos = data.index(b"\n", pos + 1)
+    return pos
+
+
+def _decode(data: bytes, path: Path) -> str:
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise LandmarkFileError(f"not UTF-8 text (byte {e.start})", path) from None
+
+
+def _check_join(seq: LandmarkSequence, last_frame: int | None, timed: bool | None,
+                path: Path, line_no: int) -> tuple[int | None, bool | None]:
+    """The checks that span blocks: frame numbers increase, 't' on every frame or none."""
+    if not len(seq):
+        return last_frame, timed
+    if last_frame is not None and int(seq.frames[0]) <= last_frame:
+        raise LandmarkFileError(f"frame {int(seq.frames[0])} after frame {last_frame}: frame "
+                                "numbers must increase", path, line_no)
+    has_t = seq.timestamps is not None
+    if timed is not None and has_t != timed:
+        raise LandmarkFileError("'t' must be given on every frame or on none", path, line_no)
+    return int(seq.frames[-1]), has_t
 
 
 def _read_text(path: Path) -> tuple[str, bool]:
-    """The file's text and whether its gzip stream was cut short."""
-    data, cut = path.read_bytes(), False
-    if is_gzip_path(path):
-        data, cut = _gunzip(data, path)
-    try:
-        return data.decode("utf-8"), cut
-    except UnicodeDecodeError as e:
-        raise LandmarkFileError(f"not UTF-8 text (byte {e.start})", path) from None
+    """The file's text and whether its gzip stream was cut short (all it held is kept:
+    the writer's per-frame sync flushes make every complete line readable)."""
+    pieces = list(_file_bytes(path))
+    cut = bool(pieces) and pieces[-1] == b""
+    return _decode(b"".join(pieces), path), cut
 
 
 def _parse_header(line: str, path: Path) -> dict[str, Any]:
@@ -206,6 +289,10 @@ def _parse_header(line: str, path: Path) -> dict[str, Any]:
         head = json.loads(line)
     except json.JSONDecodeError as e:
         raise LandmarkFileError(f"header is not valid JSON: {e.msg}", path, 1) from None
+    if isinstance(head, dict) and head.get("format") == "mocapnet-total-channels":
+        raise LandmarkFileError("this is a channel file (capture --jsonl output), not "
+                                "landmarks: capture reads --landmarks files; merge --face "
+                                "reads channel files", path, 1)
     if not isinstance(head, dict) or head.get("format") != FORMAT:
         raise LandmarkFileError(f"header must be an object with \"format\": \"{FORMAT}\"",
                                 path, 1)
@@ -269,15 +356,19 @@ def _parse_frame(line: str, path: Path, lineno: int, keys: tuple[str, ...]
     return frame, t, parts
 
 
-def parse_landmarks(text: str, path: PathArg = "<jsonl>", *, cut: bool = False
-                    ) -> LandmarkSequence:
-    """Parse landmark-file text; ``cut`` says the stream itself ended early (gzip)."""
+def parse_landmarks(text: str, path: PathArg = "<jsonl>", *, cut: bool = False,
+                    first_line: int = 2) -> LandmarkSequence:
+    """Parse landmark-file text; ``cut`` says the stream itself ended early (gzip).
+
+    ``first_line`` is the file line number of the first frame line (a later block of a
+    streamed file is parsed as its header plus those lines)."""
     path = Path(path)
     lines = text.split("\n")
     complete = lines[:-1]  # every piece before the last "\n"
     tail = lines[-1]
     if not text.strip():
-        raise LandmarkFileError("empty file: no header line", path)
+        raise LandmarkFileError("the gzip stream ends before the header line (file cut off?)"
+                                if cut else "empty file: no header line", path)
     if not complete:
         raise LandmarkFileError("the header line is cut off (no newline)", path, 1)
     head = _parse_header(complete[0], path)
@@ -301,11 +392,11 @@ def parse_landmarks(text: str, path: PathArg = "<jsonl>", *, cut: bool = False
         for k in keys:
             parts[k].append(got[k])
 
-    for i, line in enumerate(complete[1:], start=2):
+    for i, line in enumerate(complete[1:], start=first_line):
         if not line.strip():
             raise LandmarkFileError("blank line", path, i)
         add(i, _parse_frame(line, path, i, keys))
-    last = len(complete) + 1
+    last = len(complete) + first_line - 1
     if tail.strip():
         try:
             parsed = _parse_frame(tail, path, last, keys)

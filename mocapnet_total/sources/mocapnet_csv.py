@@ -9,6 +9,7 @@ by occurrence, and the writer puts back exactly the columns it read.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +18,7 @@ import numpy as np
 from mocapnet_total.errors import LandmarkFileError
 from mocapnet_total.landmarks import N_FACE, NAMES
 from mocapnet_total.sources._checks import PathArg
-from mocapnet_total.sources.sequence import LandmarkSequence
+from mocapnet_total.sources.sequence import LandmarkFileWarning, LandmarkSequence
 
 FIXED_COLUMNS = ("frameNumber", "skeletonID", "totalSkeletons")
 MOCAPNET_IMAGE_SIZE = (1920, 1080)
@@ -111,35 +112,60 @@ def _header_names(header: list[str], path: PathArg) -> tuple[str, ...]:
 
 
 def parse_mocapnet_csv(text: str, path: PathArg = "<csv>") -> MocapnetCsv:
-    """Parse MocapNET 2D CSV text; every problem names its line."""
+    """Parse MocapNET 2D CSV text; every problem names its line.
+
+    A last row without its newline that does not parse (a writer killed mid-row) is
+    dropped with a :class:`LandmarkFileWarning`; any other bad row is an error.
+    """
     lines = text.splitlines()
+    unterminated = bool(text) and not text.endswith(("\n", "\r"))
     while lines and not lines[-1].strip():
         lines.pop()
+        unterminated = False
     if not lines:
         raise LandmarkFileError("empty file", path)
     names = _header_names([c.strip() for c in lines[0].split(",")], path)
     width = 3 + 3 * len(names)
+    if unterminated and len(lines) > 1:
+        try:
+            _row(lines[-1], width, path, len(lines))
+        except LandmarkFileError as e:
+            warnings.warn(f"{path}:{len(lines)}: dropped a cut-off last row ({e.problem}); "
+                          f"{len(lines) - 2} complete rows read", LandmarkFileWarning,
+                          stacklevel=2)
+            lines.pop()
     rows = np.empty((len(lines) - 1, width))
     for i, line in enumerate(lines[1:], start=2):
-        fields = line.split(",")
-        if len(fields) != width:
-            raise LandmarkFileError(f"{len(fields)} fields, the header has {width}"
-                                    " (truncated line?)", path, i)
-        try:
-            rows[i - 2] = [float(v) for v in fields]
-        except ValueError:
-            bad = next(v for v in fields if not _is_float(v))
-            raise LandmarkFileError(f"{bad!r} is not a number", path, i) from None
-        if not np.isfinite(rows[i - 2]).all():
-            col = int(np.flatnonzero(~np.isfinite(rows[i - 2]))[0])
-            raise LandmarkFileError(f"column {col + 1} is not finite (NaN or infinity)", path, i)
+        rows[i - 2] = _row(line, width, path, i)
     ints = rows[:, :3]
     if (ints != np.round(ints)).any():
         i = int(np.flatnonzero((ints != np.round(ints)).any(axis=1))[0])
         raise LandmarkFileError("frameNumber, skeletonID, totalSkeletons must be integers",
                                 path, i + 2)
-    return MocapnetCsv(names, rows[:, 3:].reshape(len(rows), len(names), 3),
-                       ints[:, 0], ints[:, 1], ints[:, 2])
+    points = rows[:, 3:].reshape(len(rows), len(names), 3)
+    bad = (points[..., 2] < 0) | (points[..., 2] > 1 + 1e-6)
+    if bad.any():
+        f, j = (int(v) for v in np.argwhere(bad)[0])
+        raise LandmarkFileError(f"visible_{names[j]} is {points[f, j, 2]:g}; it must lie in "
+                                "[0, 1]", path, f + 2)
+    return MocapnetCsv(names, points, ints[:, 0], ints[:, 1], ints[:, 2])
+
+
+def _row(line: str, width: int, path: PathArg, lineno: int) -> list[float]:
+    fields = line.split(",")
+    if len(fields) != width:
+        raise LandmarkFileError(f"{len(fields)} fields, the header has {width}"
+                                " (truncated line?)", path, lineno)
+    try:
+        values = [float(v) for v in fields]
+    except ValueError:
+        bad = next(v for v in fields if not _is_float(v))
+        raise LandmarkFileError(f"{bad!r} is not a number", path, lineno) from None
+    if not np.isfinite(values).all():
+        col = int(np.flatnonzero(~np.isfinite(values))[0])
+        raise LandmarkFileError(f"column {col + 1} is not finite (NaN or infinity)",
+                                path, lineno)
+    return values
 
 
 def _is_float(v: str) -> bool:
@@ -152,7 +178,14 @@ def _is_float(v: str) -> bool:
 
 def read_mocapnet_csv(path: PathArg) -> MocapnetCsv:
     """Read a MocapNET 2D CSV file (see :func:`parse_mocapnet_csv`)."""
-    return parse_mocapnet_csv(Path(path).read_text(encoding="utf-8"), path)
+    try:
+        text = Path(path).read_bytes().decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise LandmarkFileError(f"not UTF-8 text (byte {e.start}): not a MocapNET CSV",
+                                path) from None
+    except OSError as e:
+        raise LandmarkFileError(f"cannot read: {e.strerror or e}", path) from None
+    return parse_mocapnet_csv(text, path)
 
 
 def format_mocapnet_csv(table: MocapnetCsv) -> str:
@@ -163,7 +196,7 @@ def format_mocapnet_csv(table: MocapnetCsv) -> str:
     ints = np.stack([table.frame_numbers, table.skeleton_ids, table.total_skeletons], axis=1)
     xy = np.char.mod("%.6f", table.points[..., :2])
     vis = np.char.mod("%.6g", table.points[..., 2:])
-    cells = np.concatenate([xy, vis], axis=-1).reshape(len(ints), -1)
+    cells = np.concatenate([xy, vis], axis=-1).reshape(len(ints), 3 * len(table.names))
     cells = np.concatenate([ints.astype(str), cells], axis=1)
     body = "\n".join(",".join(r) for r in cells.tolist())
     return ",".join(header) + "\n" + (body + "\n" if len(cells) else "")

@@ -77,7 +77,14 @@ def parse_openpose_frame(text: str, path: PathArg = "<json>") -> dict[str, np.nd
         values = person.get(key)
         if values is None or (isinstance(values, list) and not values):
             continue
-        out[name] = points_array(values, n, f"people[0].{key}", path)
+        arr = points_array(values, n, f"people[0].{key}", path)
+        if (arr[:, 2] < 0).any():
+            bad = int(np.flatnonzero(arr[:, 2] < 0)[0])
+            raise LandmarkFileError(f"people[0].{key}: point {bad} has a negative confidence "
+                                    f"{arr[bad, 2]:g}", path)
+        # OpenPose's scores are heatmap peaks, which can overshoot 1 a little
+        arr[:, 2] = np.minimum(arr[:, 2], 1.0)
+        out[name] = arr
     return out
 
 

@@ -7,14 +7,17 @@ OpenCV). Any resolution and aspect ratio: pixels stay pixels.
 
 from __future__ import annotations
 
+import os
+import warnings
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
-from mocapnet_total.errors import InputError
+from mocapnet_total.errors import InputError, InputWarning
 from mocapnet_total.landmarks import empty_face
 from mocapnet_total.mediapipe_map import face478_to_face70
 from mocapnet_total.sources.frames import IMAGE_SUFFIXES, Frame, FrameSource
@@ -22,6 +25,40 @@ from mocapnet_total.sources.frames import IMAGE_SUFFIXES, Frame, FrameSource
 if TYPE_CHECKING:
     from mocapnet_total.sources.facemesh import FaceMesh478
     from mocapnet_total.sources.holistic import Holistic, HolisticResult
+
+# FFmpeg's own messages ("moov atom not found", "partial file") would reach stderr beside
+# the project's one-line errors; FFmpeg reads this once, when OpenCV first opens a video.
+# setdefault: a user who wants them sets OPENCV_FFMPEG_LOGLEVEL (e.g. 32) themselves.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+
+
+class MediaWarning(InputWarning):
+    """A video or image folder that could be used only in part (a video cut short, files
+    in a folder that are not images)."""
+
+
+@contextmanager
+def _quiet_opencv() -> Iterator[None]:
+    """OpenCV's own log lines ("can't open camera by index") off while opening an input."""
+    logging = getattr(getattr(cv2, "utils", None), "logging", None)
+    if logging is None:  # pragma: no cover - every supported OpenCV has it
+        yield
+        return
+    old = logging.getLogLevel()
+    logging.setLogLevel(logging.LOG_LEVEL_SILENT)
+    try:
+        yield
+    finally:
+        logging.setLogLevel(old)
+
+
+def _check_file(path: Path) -> None:
+    """A readable, non-empty file that OpenCV has an image reader for."""
+    if path.stat().st_size == 0:
+        raise InputError("empty file (0 bytes)", path)
+    if not cv2.haveImageReader(str(path)):
+        raise InputError("not an image OpenCV can read (unknown or damaged format)", path)
+
 
 _NEEDS_RGB = ("reading video or images needs MediaPipe: install the 'rgb' extra as the "
               "README says (pip install --no-deps mediapipe==0.10.14 ...)")
@@ -58,11 +95,25 @@ def open_rgb(path: str, kind: str, fps: float | None = None,
              holistic: bool = False) -> FrameSource:
     if kind in ("video", "webcam"):
         return _video(path, kind, fps, holistic)
-    files = ([Path(path)] if kind == "image" else
-             sorted(p for p in Path(path).iterdir() if p.suffix.lower() in IMAGE_SUFFIXES))
+    if kind == "image":
+        files = [Path(path)]
+    else:
+        entries = sorted(Path(path).iterdir())
+        files = [p for p in entries if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()]
+        others = [p.name for p in entries if p not in files and not p.name.startswith(".")]
+        if files and others:
+            listed = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
+            what = "1 entry that is not an image" if len(others) == 1 else \
+                f"{len(others)} entries that are not images"
+            warnings.warn(f"{path}: skipped {what} ({listed}); images are "
+                          f"{', '.join(IMAGE_SUFFIXES)}",
+                          MediaWarning, stacklevel=2)
     if not files:
         raise InputError("folder holds no images", path)
-    first = cv2.imread(str(files[0]))
+    for f in files:  # before any output is opened: a bad file is found up front
+        _check_file(f)
+    with _quiet_opencv():
+        first = cv2.imread(str(files[0]))
     if first is None:
         raise InputError("cannot decode this image", files[0])
     if first.size == 0:
@@ -73,7 +124,11 @@ def open_rgb(path: str, kind: str, fps: float | None = None,
     def frames() -> Iterator[Frame]:
         try:
             for i, f in enumerate(files):
-                img = first if i == 0 else cv2.imread(str(f))
+                if i == 0:
+                    img = first
+                else:
+                    with _quiet_opencv():
+                        img = cv2.imread(str(f))
                 if img is None:
                     raise InputError("cannot decode this image", f)
                 if img.shape[:2] != (h, w):
@@ -88,16 +143,20 @@ def open_rgb(path: str, kind: str, fps: float | None = None,
 
 
 def _video(path: str, kind: str, fps: float | None, holistic: bool) -> FrameSource:
-    cap = cv2.VideoCapture(int(path) if kind == "webcam" else str(path))
-    if not cap.isOpened():
-        cap.release()
-        what = f"webcam {path} does not exist or cannot be opened" if kind == "webcam" \
-            else "OpenCV cannot open this video"
-        raise InputError(what, None if kind == "webcam" else path)
-    ok, first = cap.read()
+    if kind == "video" and Path(path).stat().st_size == 0:
+        raise InputError("empty file (0 bytes)", path)
+    with _quiet_opencv():
+        cap = cv2.VideoCapture(int(path) if kind == "webcam" else str(path))
+        if not cap.isOpened():
+            cap.release()
+            what = f"webcam {path} does not exist or cannot be opened" if kind == "webcam" \
+                else "OpenCV cannot open this video (damaged, cut short or not a video?)"
+            raise InputError(what, None if kind == "webcam" else path)
+        ok, first = cap.read()
     if not ok or first is None or first.size == 0:
         cap.release()
-        raise InputError("no frame could be decoded", path)
+        raise InputError("no frame could be decoded", f"webcam {path}" if kind == "webcam"
+                         else path)
     h, w = first.shape[:2]
     rate = fps or cap.get(cv2.CAP_PROP_FPS) or 30.0
     count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if kind == "video" else 0
@@ -115,6 +174,10 @@ def _video(path: str, kind: str, fps: float | None, holistic: bool) -> FrameSour
                 if not ok:
                     img = None
                 i += 1
+            if count and count - i > max(2, count // 50):
+                warnings.warn(f"{path}: only {i} of the {count} frames its header announces "
+                              "could be decoded (file cut short or damaged?); captured those",
+                              MediaWarning, stacklevel=2)
         finally:
             cap.release()
             mesh.close()

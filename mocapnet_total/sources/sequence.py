@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from mocapnet_total.errors import InputWarning
 from mocapnet_total.landmarks import N_FACE
 
 N_BODY25 = 25
@@ -21,7 +22,7 @@ N_FACE478 = 478
 _PER_FRAME = ("face", "timestamps", "frames", "body", "left_hand", "right_hand", "face478")
 
 
-class LandmarkFileWarning(UserWarning):
+class LandmarkFileWarning(InputWarning):
     """A landmark file was readable but not whole (e.g. a writer killed mid-line)."""
 
 

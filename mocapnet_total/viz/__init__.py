@@ -32,12 +32,16 @@ _LAZY = {  # name -> module, imported on first use (they import rerun)
     "close_recording": "mocapnet_total.viz.rerun_log",
     "log_ensrm_heatmap": "mocapnet_total.viz.rerun_log",
     "log_frame": "mocapnet_total.viz.rerun_log",
+    "log_frames": "mocapnet_total.viz.rerun_log",
+    "log_input_image": "mocapnet_total.viz.rerun_log",
+    "log_landmarks_2d": "mocapnet_total.viz.rerun_log",
     "log_image_with_landmarks": "mocapnet_total.viz.rerun_log",
     "log_signal_columns": "mocapnet_total.viz.rerun_log",
     "log_static": "mocapnet_total.viz.rerun_log",
     "make_blueprint": "mocapnet_total.viz.rerun_log",
     "new_recording": "mocapnet_total.viz.rerun_log",
     "open_in_viewer": "mocapnet_total.viz.rerun_log",
+    "rerun_url": "mocapnet_total.viz.rerun_log",
 }
 
 __all__ = [
@@ -57,7 +61,10 @@ __all__ = [
     "joint_points",
     "log_ensrm_heatmap",
     "log_frame",
+    "log_frames",
     "log_image_with_landmarks",
+    "log_input_image",
+    "log_landmarks_2d",
     "log_signal_columns",
     "log_static",
     "make_blueprint",
@@ -65,6 +72,7 @@ __all__ = [
     "new_recording",
     "not_run_tile",
     "open_in_viewer",
+    "rerun_url",
     "skeleton_layout",
     "split_by_confidence",
 ]

@@ -2,9 +2,11 @@
 
 Per frame: the skeleton from forward kinematics of the BVH row, the rig's face, head axes
 and gaze rays, the scalar signals, one eNSRM heatmap per face region (exactly what that
-region's network received, or a marked tile where it did not run), and the input image
-with its landmarks when the source is RGB. Images are the heavy part: ``image_every``
-throttles them. All Rerun calls go through :mod:`mocapnet_total.viz.rerun_log`.
+region's network received, or a marked tile where it did not run), the detected 2D
+landmarks beside the rig's landmarks reprojected from the frame's output (pose and
+channels, mean identity, the capture's camera) so the fit can be judged, and the input
+image when the source is RGB. Images are the heavy part: ``image_every`` throttles them.
+All Rerun calls go through :mod:`mocapnet_total.viz.rerun_log`.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from mocapnet_total.armature import Armature
+from mocapnet_total.camera import Camera
 from mocapnet_total.face.rig import load_rig
 from mocapnet_total.viz import rerun_log
 from mocapnet_total.viz.drawing import motion_drawing
@@ -22,26 +25,55 @@ from mocapnet_total.viz.skeleton import skeleton_layout
 
 
 class CaptureRecorder:
-    """Writes ``path`` as frames arrive; ``close()`` finishes the file."""
+    """Streams a capture to an .rrd ``path`` and/or a viewer; ``close()`` finishes it.
 
-    def __init__(self, path: str | Path, armature: Armature, image_every: int = 1) -> None:
+    ``spawn`` starts a viewer, ``connect`` streams to a running one (its gRPC URL);
+    ``camera`` is the one the face stage used, for the reprojection. A viewer that
+    cannot be started or reached raises ViewerUnavailableError here, before anything is
+    logged.
+    """
+
+    def __init__(self, path: str | Path | None, armature: Armature, camera: Camera,
+                 image_size: tuple[int, int], image_every: int = 1, *,
+                 spawn: bool = False, connect: str | None = None) -> None:
         self.armature = armature
+        self.camera = camera
         self.rig = load_rig()
         self.layout = skeleton_layout(armature)
         self.image_every = max(1, int(image_every))
-        self.rec = rerun_log.new_recording(path)
+        self.rec = rerun_log.new_recording(path, spawn=spawn, connect=connect)
         rerun_log.log_static(self.rec, armature)
+        rerun_log.log_image_frame(self.rec, image_size)
+        rerun_log.log_landmarks_2d_static(self.rec)
 
     def __call__(self, frames: Sequence, rows: np.ndarray, face: object) -> None:
-        """Log a batch: ``frames`` (sources.frames.Frame), BVH ``rows``, a FaceBatch."""
+        """Log a batch: ``frames`` (sources.frames.Frame), BVH ``rows``, a FaceBatch.
+
+        Everything but the input images goes as columns, one SDK call per entity and
+        batch (``benchmarks/bench_rerun.py`` measures the cost).
+        """
+        from mocapnet_total.face.capture import reproject
+
+        index = np.array([f.index for f in frames], dtype=np.int64)
+        times = np.array([f.t for f in frames], dtype=np.float64)
         drawing = motion_drawing(self.armature, rows, self.rig, self.layout)
-        for i, f in enumerate(frames):
-            rerun_log.log_frame(self.rec, f.index, f.t, **drawing.frame(i))
-            for region, matrix in face.descriptors.items():  # type: ignore[attr-defined]
-                ran = face.regions[region][i] == "ok"  # type: ignore[attr-defined]
-                rerun_log.log_ensrm_heatmap(self.rec, region, matrix[i] if ran else None)
+        rerun_log.log_frames(self.rec, index, times, segments=drawing.segments,
+                             joints=drawing.joints, face_landmarks=drawing.face_landmarks,
+                             head_axes=drawing.head_axes, gaze=drawing.gaze,
+                             signals=drawing.signals)
+        regions = face.regions  # type: ignore[attr-defined]
+        for region, matrices in face.descriptors.items():  # type: ignore[attr-defined]
+            rerun_log.log_ensrm_heatmaps(self.rec, region, index, times, matrices,
+                                         regions[region] == "ok")
+        # the fit is this frame's only where the head pose was measured on it
+        reprojected = reproject(face, self.camera, self.rig)  # type: ignore[arg-type]
+        reprojected[regions["head"] != "ok"] = np.nan
+        rerun_log.log_landmarks_2d_frames(self.rec, index, times,
+                                          np.stack([f.face for f in frames]), reprojected)
+        for f in frames:
             if f.image is not None and f.index % self.image_every == 0:
-                rerun_log.log_image_with_landmarks(self.rec, f.image, f.face, None)
+                rerun_log.set_frame(self.rec, f.index, f.t)
+                rerun_log.log_input_image(self.rec, f.image)
 
     def close(self) -> None:
         rerun_log.close_recording(self.rec)

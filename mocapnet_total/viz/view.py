@@ -13,10 +13,11 @@ from pathlib import Path
 
 from mocapnet_total.errors import InputError
 
-__all__ = ["add_view", "view"]
+__all__ = ["add_view", "positive_int", "view"]
 
 
-def _positive(text: str) -> int:
+def positive_int(text: str) -> int:
+    """argparse type for counts such as ``--every N``: a whole number ≥ 1."""
     try:
         n = int(text)
     except ValueError:
@@ -37,7 +38,7 @@ def add_view(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], 
     parser.add_argument("--force", action="store_true", help="overwrite an existing OUT.rrd")
     parser.add_argument("--no-spawn", action="store_true",
                         help="write the recording but do not start the viewer")
-    parser.add_argument("--every", type=_positive, default=1, metavar="N",
+    parser.add_argument("--every", type=positive_int, default=1, metavar="N",
                         help="log every N-th frame of a .bvh (default 1: all)")
     return view
 

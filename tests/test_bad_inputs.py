@@ -1,0 +1,651 @@
+"""Every row of the README's "Bad input" table, through the real CLI (``cli.main``).
+
+Each bad file is made here, in ``tmp_path``, from a real input: the embedded MediaPipe
+landmark samples, files the CLI itself writes, the shared videos and images (those
+rows skip where ``../shared`` is absent). An error is one line on stderr that names the
+file, a non-zero exit, no traceback and no output file; a documented skip is exit 0 and
+one line of warning naming the file.
+"""
+
+from __future__ import annotations
+
+import copy
+import gzip
+import json
+import math
+import subprocess
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from mocapnet_total import bvh
+from mocapnet_total.cli import EXIT_ERROR, EXIT_OK, main
+from mocapnet_total.errors import InputError
+from mocapnet_total.sinks import ChannelTable, read_channels, write_channels
+from mocapnet_total.sources import MocapnetCsv, read_landmarks, write_mocapnet_csv
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLE = REPO / "samples" / "landmarks" / "single_face.jsonl.gz"  # 72 frames, 640x360
+SIZE = (640, 360)
+N = 40  # frames of the sample the rows use
+
+
+def _has_mediapipe() -> bool:
+    try:
+        import mediapipe  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+needs_mediapipe = pytest.mark.skipif(not _has_mediapipe(), reason="needs mediapipe (rgb extra)")
+
+
+# --------------------------------------------------------------------------------------
+# How the CLI must answer
+# --------------------------------------------------------------------------------------
+
+def cli(capsys: pytest.CaptureFixture[str], *argv: str | Path) -> tuple[int, str]:
+    """Run ``mocapnet-total argv`` in this process; the exit code and stderr."""
+    capsys.readouterr()
+    code = main([str(a) for a in argv])
+    return code, capsys.readouterr().err
+
+
+def assert_error(code: int, err: str, names: str | Path, words: str) -> str:
+    """A one-line error naming ``names`` and saying ``words``; no traceback."""
+    assert "Traceback" not in err and "internal error" not in err, err
+    lines = err.strip().splitlines()
+    assert code == EXIT_ERROR, err
+    assert len(lines) == 1, err
+    assert lines[0].startswith("mocapnet-total: error: "), err
+    assert str(names) in lines[0], err
+    assert words in lines[0], err
+    return lines[0]
+
+
+def assert_skip(code: int, err: str, names: str | Path, words: str) -> str:
+    """Exit 0 with a one-line warning naming ``names`` and saying ``words``."""
+    assert "Traceback" not in err and "internal error" not in err, err
+    assert code == EXIT_OK, err
+    lines = err.strip().splitlines()
+    assert lines and all(line.startswith("mocapnet-total: warning: ") for line in lines), err
+    hits = [line for line in lines if str(names) in line and words in line]
+    assert len(hits) == 1, err
+    return hits[0]
+
+
+# --------------------------------------------------------------------------------------
+# Bad files, made from real ones
+# --------------------------------------------------------------------------------------
+
+def _sample_lines() -> tuple[dict, list[dict]]:
+    lines = gzip.decompress(SAMPLE.read_bytes()).decode().splitlines()
+    return json.loads(lines[0]), [json.loads(line) for line in lines[1:N + 1]]
+
+
+def _write_jsonl(path: Path, header: dict, frames: list[dict]) -> Path:
+    text = "".join(json.dumps(o) + "\n" for o in [header, *frames])  # NaN -> NaN, inf -> Infinity
+    path.write_text(text)
+    return path
+
+
+def _jsonl_with(tmp: Path, name: str, change: Callable[[list], None]) -> Path:
+    """The sample with ``change`` applied to frame 3's face (a list of [x, y, c])."""
+    head, frames = _sample_lines()
+    frames = copy.deepcopy(frames)
+    change(frames[3]["face"])
+    return _write_jsonl(tmp / name, head, frames)
+
+
+def _set_conf(value: float) -> Callable[[list], None]:
+    def change(face: list) -> None:
+        face[36][2] = value
+    return change
+
+
+def _cut(src: bytes, at: int) -> bytes:
+    return src[:at]
+
+
+def _csv_sample(tmp: Path, name: str = "face.csv") -> Path:
+    seq = read_landmarks(SAMPLE)
+    path = tmp / name
+    write_mocapnet_csv(path, MocapnetCsv.from_face(seq.face[:N], seq.image_size))
+    return path
+
+
+def _openpose_folder(tmp: Path, name: str, change: Callable[[list], list] | None) -> Path:
+    """An OpenPose --write_json folder of three frames of the sample; ``change`` edits
+    frame 1's flat face list."""
+    seq = read_landmarks(SAMPLE)
+    folder = tmp / name
+    folder.mkdir()
+    for i in range(3):
+        flat = seq.face[i].reshape(-1).tolist()
+        if i == 1 and change is not None:
+            flat = change(flat)
+        doc = {"version": 1.3, "people": [{"pose_keypoints_2d": [],
+                                           "face_keypoints_2d": flat}]}
+        (folder / f"clip_{i:012d}_keypoints.json").write_text(json.dumps(doc))
+    return folder
+
+
+def _pts(tmp: Path, name: str, points: int, listed: int) -> Path:
+    """The sample's first face as IBUG .pts, ``n_points: points`` with ``listed`` rows."""
+    face = read_landmarks(SAMPLE).face[0]
+    rows = [f"{x + 1:.3f} {y + 1:.3f}" for x, y in face[:, :2]]
+    rows = (rows * 2)[:listed]
+    path = tmp / name
+    path.write_text(f"version: 1\nn_points: {points}\n{{\n" + "\n".join(rows) + "\n}\n")
+    return path
+
+
+# --------------------------------------------------------------------------------------
+# Landmark files: errors (the table's first rows)
+# --------------------------------------------------------------------------------------
+
+def _make_error_rows() -> list:
+    def jsonl_conf(value: float) -> Callable[[Path], Path]:
+        return lambda tmp: _jsonl_with(tmp, "conf.jsonl", _set_conf(value))
+
+    def csv_negative(tmp: Path) -> Path:
+        path = _csv_sample(tmp)
+        lines = path.read_text().splitlines()
+        fields = lines[3].split(",")
+        fields[5] = "-1"  # visible_ of the first joint
+        lines[3] = ",".join(fields)
+        path.write_text("\n".join(lines) + "\n")
+        return path
+
+    def csv_short_row(tmp: Path) -> Path:
+        path = _csv_sample(tmp)
+        lines = path.read_text().splitlines()
+        lines[3] = ",".join(lines[3].split(",")[:-3])  # one joint (3 columns) short
+        path.write_text("\n".join(lines) + "\n")
+        return path
+
+    def openpose_negative(tmp: Path) -> Path:
+        def change(flat: list) -> list:
+            flat[3 * 36 + 2] = -0.5
+            return flat
+        return _openpose_folder(tmp, "openpose_neg", change)
+
+    def jsonl_68(tmp: Path) -> Path:
+        return _jsonl_with(tmp, "n68.jsonl", lambda face: face.__delitem__(slice(68, 70)))
+
+    def openpose_68(tmp: Path) -> Path:
+        return _openpose_folder(tmp, "openpose68", lambda flat: flat[:68 * 3])
+
+    def empty(name: str) -> Callable[[Path], Path]:
+        def make(tmp: Path) -> Path:
+            path = tmp / name
+            path.write_bytes(b"")
+            return path
+        return make
+
+    def jsonl_gz_cut_in_header(tmp: Path) -> Path:
+        path = tmp / "cut.jsonl.gz"
+        path.write_bytes(_cut(SAMPLE.read_bytes(), 20))
+        return path
+
+    def jsonl_header_only(tmp: Path) -> Path:
+        head, _ = _sample_lines()
+        return _write_jsonl(tmp / "header_only.jsonl", head, [])
+
+    def jsonl_cut_middle(tmp: Path) -> Path:
+        path = tmp / "cut_middle.jsonl"
+        lines = gzip.decompress(SAMPLE.read_bytes()).decode().splitlines(keepends=True)
+        lines[5] = lines[5][: len(lines[5]) // 2] + "\n"  # frame 4 cut, frames after it
+        path.write_text("".join(lines[:N]))
+        return path
+
+    def csv_binary(tmp: Path) -> Path:
+        path = tmp / "binary.csv"
+        path.write_bytes(SAMPLE.read_bytes())  # gzip bytes under a .csv name
+        return path
+
+    def openpose_truncated(tmp: Path) -> Path:
+        folder = _openpose_folder(tmp, "openpose_cut", None)
+        f = folder / "clip_000000000001_keypoints.json"
+        f.write_bytes(_cut(f.read_bytes(), f.stat().st_size // 2))
+        return folder
+
+    def missing(tmp: Path) -> Path:
+        return tmp / "nope.jsonl"
+
+    def channel_file(tmp: Path) -> Path:
+        path = tmp / "channels.jsonl"
+        write_channels(path, ChannelTable(["jaw_Xrotation"], [0], [0.0], [[1.5]], None, 0.04))
+        return path
+
+    return [
+        pytest.param(jsonl_conf(math.nan), "conf.jsonl:5", "point 36 is not finite",
+                     id="nan-confidence"),
+        pytest.param(jsonl_conf(math.inf), "conf.jsonl:5", "point 36 is not finite",
+                     id="inf-confidence"),
+        pytest.param(jsonl_conf(-0.5), "conf.jsonl:5", "confidences must lie in [0, 1]",
+                     id="negative-confidence"),
+        pytest.param(csv_negative, "face.csv:4", "must lie in [0, 1]",
+                     id="negative-confidence-mocapnet-csv"),
+        pytest.param(openpose_negative, "clip_000000000001_keypoints.json",
+                     "negative confidence", id="negative-confidence-openpose"),
+        pytest.param(jsonl_68, "n68.jsonl:5", "expected 70 points", id="68-points-jsonl"),
+        pytest.param(openpose_68, "clip_000000000001_keypoints.json", "expected 70 points",
+                     id="68-points-openpose"),
+        pytest.param(csv_short_row, "face.csv:4", "fields, the header has",
+                     id="short-row-mocapnet-csv"),
+        pytest.param(lambda tmp: _pts(tmp, "n67.pts", 67, 67), "n67.pts",
+                     "a face needs 68 or 70", id="67-points-pts"),
+        pytest.param(lambda tmp: _pts(tmp, "n69.pts", 68, 69), "n69.pts",
+                     "n_points says 68 but the list has 69", id="69-points-pts"),
+        pytest.param(empty("empty.jsonl"), "empty.jsonl", "empty file", id="empty-jsonl"),
+        pytest.param(empty("empty.jsonl.gz"), "empty.jsonl.gz", "empty file",
+                     id="empty-jsonl-gz"),
+        pytest.param(jsonl_gz_cut_in_header, "cut.jsonl.gz", "ends before the header",
+                     id="gzip-cut-in-header"),
+        pytest.param(jsonl_header_only, "header_only.jsonl", "holds no frames",
+                     id="header-only-jsonl"),
+        pytest.param(jsonl_cut_middle, "cut_middle.jsonl:6", "not valid JSON",
+                     id="jsonl-cut-in-the-middle"),
+        pytest.param(empty("empty.csv"), "empty.csv", "empty file", id="empty-csv"),
+        pytest.param(csv_binary, "binary.csv", "not UTF-8 text", id="binary-csv"),
+        pytest.param(empty("empty.pts"), "empty.pts", "empty file", id="empty-pts"),
+        pytest.param(openpose_truncated, "clip_000000000001_keypoints.json", "not valid JSON",
+                     id="truncated-openpose-json"),
+        pytest.param(missing, "nope.jsonl", "no such file", id="missing-file"),
+        pytest.param(channel_file, "channels.jsonl:1", "this is a channel file",
+                     id="channel-file-as-landmarks"),
+    ]
+
+
+@pytest.mark.parametrize(("make", "names", "words"), _make_error_rows())
+def test_landmark_file_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                              make: Callable[[Path], Path], names: str, words: str) -> None:
+    src = make(tmp_path)
+    out = tmp_path / "out.bvh"
+    code, err = cli(capsys, "capture", src, "--parts", "face", "--bvh", out, "-q")
+    assert_error(code, err, names, words)
+    assert str(src) in err  # the full path as given, not only its name
+    assert not out.exists()  # found before any output was opened
+
+
+# --------------------------------------------------------------------------------------
+# Landmark files: documented skips
+# --------------------------------------------------------------------------------------
+
+def test_truncated_jsonl_keeps_its_complete_frames(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    text = gzip.decompress(SAMPLE.read_bytes())
+    src = tmp_path / "cut.jsonl"
+    src.write_bytes(_cut(text, len(text) // 2))  # cut inside a frame's line
+    complete = src.read_bytes().count(b"\n") - 1
+    out = tmp_path / "out.bvh"
+    code, err = cli(capsys, "capture", src, "--parts", "face", "--bvh", out, "-q")
+    assert_skip(code, err, f"{src}:{complete + 2}", "dropped a cut-off last line")
+    assert bvh.load(out).n_frames == complete
+
+
+def test_truncated_jsonl_gz_keeps_its_complete_frames(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    src = tmp_path / "cut.jsonl.gz"
+    data = SAMPLE.read_bytes()
+    src.write_bytes(_cut(data, len(data) // 2))
+    out = tmp_path / "out.bvh"
+    code, err = cli(capsys, "capture", src, "--parts", "face", "--bvh", out, "-q")
+    assert_skip(code, err, src, "complete frames read")
+    assert 0 < bvh.load(out).n_frames < 72
+
+
+def test_truncated_mocapnet_csv_keeps_its_complete_rows(tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]
+                                                        ) -> None:
+    full = _csv_sample(tmp_path, "full.csv").read_bytes()
+    src = tmp_path / "cut.csv"
+    cut_at = full.index(b"\n", len(full) // 2) - 30  # inside a row, 30 bytes before its end
+    src.write_bytes(_cut(full, cut_at))
+    complete = src.read_bytes().count(b"\n") - 1
+    out = tmp_path / "out.bvh"
+    code, err = cli(capsys, "capture", src, "--parts", "face", "--bvh", out, "-q")
+    assert_skip(code, err, f"{src}:{complete + 2}", "dropped a cut-off last row")
+    assert bvh.load(out).n_frames == complete
+
+
+@pytest.mark.parametrize("which", ["whole-face", "one-point"])
+def test_points_far_outside_the_image_are_occluded(tmp_path: Path, which: str,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    def change(face: list) -> None:
+        for k, p in enumerate(face):
+            if which == "whole-face" or k == 30:
+                p[0] += 1e6
+    src = _jsonl_with(tmp_path, "far.jsonl", change)
+    out = tmp_path / "out.jsonl"
+    code, err = cli(capsys, "capture", src, "--parts", "face", "--jsonl", out, "-q")
+    n_far = "70 points" if which == "whole-face" else "1 point"
+    assert_skip(code, err, src, f"{n_far} on 1 frame more than one image size outside the "
+                                "640x360 image")
+    assert "treated as occluded" in err
+    table = read_channels(out)
+    assert table.n_frames == N and np.isfinite(table.values).all()
+    regions = [e["regions"] for e in table.extra]
+    if which == "whole-face":  # frame 3 has no face left: every region holds
+        assert set(regions[3].values()) == {"held"}
+    assert all(set(r.values()) == {"ok"} for i, r in enumerate(regions) if i != 3)
+
+
+# --------------------------------------------------------------------------------------
+# The library: FaceCapture.process on arrays
+# --------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize(("change", "words"), [
+    pytest.param(lambda p: p.__setitem__((36, 2), np.nan), "confidence must lie in [0, 1]",
+                 id="nan-confidence"),
+    pytest.param(lambda p: p.__setitem__((36, 2), np.inf), "confidence must lie in [0, 1]",
+                 id="inf-confidence"),
+    pytest.param(lambda p: p.__setitem__((36, 2), -0.5), "confidence must lie in [0, 1]",
+                 id="negative-confidence"),
+    pytest.param(lambda p: p.__setitem__((36, 0), np.nan), "not finite",
+                 id="nan-coordinate"),
+])
+def test_face_capture_arrays(change: Callable[[np.ndarray], None], words: str) -> None:
+    from mocapnet_total import FaceCapture
+
+    pts = read_landmarks(SAMPLE).face[0].copy()
+    change(pts)
+    with pytest.raises(InputError, match="point 36") as info:
+        FaceCapture().process(pts, SIZE)
+    assert words in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("shape", [(68, 3), (70, 2), (0, 70, 3)],
+                         ids=["68-points", "no-confidence", "no-frames"])
+def test_face_capture_wrong_point_counts(shape: tuple[int, ...]) -> None:
+    from mocapnet_total import FaceCapture
+
+    fc = FaceCapture()
+    with pytest.raises(InputError, match=r"\(70, 3\)|empty"):
+        if len(shape) == 3:
+            fc.process_batch(np.zeros(shape), SIZE)
+        else:
+            fc.process(np.zeros(shape), SIZE)
+
+
+# --------------------------------------------------------------------------------------
+# BVH and channel files: view and merge
+# --------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def made(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """A body BVH on the default armature and a face capture (BVH, CSV, JSONL) of the
+    sample, all written by the project's own writers."""
+    tmp = tmp_path_factory.mktemp("made")
+    arm = bvh.default_armature()
+    body = tmp / "body.bvh"
+    bvh.save(body, bvh.Motion(arm, np.zeros((N, arm.n_channels)), 1 / 30))
+    head, frames = _sample_lines()
+    src = _write_jsonl(tmp / "src.jsonl", head, frames)
+    out = {k: tmp / f"face.{k}" for k in ("bvh", "csv", "jsonl")}
+    assert main(["capture", str(src), "--parts", "face", "--bvh", str(out["bvh"]),
+                 "--csv", str(out["csv"]), "--jsonl", str(out["jsonl"]), "-q"]) == EXIT_OK
+    return {"body": body, **out}
+
+
+def _bvh_rows() -> list:
+    def empty(made: dict[str, Path], tmp: Path) -> Path:
+        (tmp / "empty.bvh").write_bytes(b"")
+        return tmp / "empty.bvh"
+
+    def cut_header(made: dict[str, Path], tmp: Path) -> Path:
+        data = made["bvh"].read_bytes()
+        (tmp / "cut_header.bvh").write_bytes(_cut(data, data.index(b"MOTION") // 3))
+        return tmp / "cut_header.bvh"
+
+    def rotation(bad: str) -> Callable[[dict[str, Path], Path], Path]:
+        def make(made: dict[str, Path], tmp: Path) -> Path:
+            text = made["bvh"].read_text()
+            at = text.index("CHANNELS", text.index("JOINT neck1"))
+            end = text.index("\n", at)
+            path = tmp / "rotation.bvh"
+            path.write_text(text[:at] + f"CHANNELS 3 {bad}" + text[end:])
+            return path
+        return make
+
+    return [
+        pytest.param(empty, "empty.bvh:1", "empty file", id="empty-bvh"),
+        pytest.param(cut_header, "cut_header.bvh", "truncated", id="truncated-bvh-header"),
+        pytest.param(rotation("Zrotation Wrotation Yrotation"), "rotation.bvh",
+                     "unknown channel 'Wrotation'", id="unknown-rotation-channel"),
+        pytest.param(rotation("Zrotation Xrotation Xrotation"), "rotation.bvh",
+                     "channel 'Xrotation' listed twice", id="repeated-rotation-axis"),
+    ]
+
+
+@pytest.mark.parametrize("command", ["view", "merge-body", "merge-face"])
+@pytest.mark.parametrize(("make", "names", "words"), _bvh_rows())
+def test_bad_bvh(made: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                 command: str, make: Callable, names: str, words: str) -> None:
+    src = make(made, tmp_path)
+    if command == "view":
+        out = tmp_path / "out.rrd"
+        argv = ["view", src, "--out", out, "--no-spawn"]
+    else:
+        out = tmp_path / "out.bvh"
+        body, face = (src, made["jsonl"]) if command == "merge-body" else (made["body"], src)
+        argv = ["merge", "--body", body, "--face", face, "--out", out]
+    code, err = cli(capsys, *argv)
+    assert_error(code, err, names, words)
+    assert not out.exists()
+
+
+def test_truncated_bvh_motion_keeps_its_complete_frames(made: dict[str, Path],
+                                                        tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]
+                                                        ) -> None:
+    data = made["bvh"].read_bytes()
+    src = tmp_path / "cut.bvh"
+    src.write_bytes(_cut(data, len(data) - len(data) // 4))  # inside a motion row
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bvh.BvhFrameCountWarning)
+        kept = bvh.load(src).n_frames
+    assert 0 < kept < N
+    out = tmp_path / "merged.bvh"
+    capsys.readouterr()
+    code = main(["merge", "--body", str(made["body"]), "--face", str(src), "--out", str(out)])
+    std = capsys.readouterr()
+    line = assert_skip(code, std.err, src, "dropped the unterminated last line")
+    assert f"{N} but {kept} complete frame rows follow" in line
+    assert f"on {kept} frames" in std.out
+    assert bvh.load(out).n_frames == N  # the body's length
+
+
+@pytest.mark.parametrize("kind", ["csv", "jsonl"])
+def test_channel_files_for_merge(made: dict[str, Path], tmp_path: Path, kind: str,
+                                 capsys: pytest.CaptureFixture[str]) -> None:
+    empty = tmp_path / f"empty.{kind}"
+    empty.write_bytes(b"")
+    out = tmp_path / "out.bvh"
+    code, err = cli(capsys, "merge", "--body", made["body"], "--face", empty, "--out", out)
+    assert_error(code, err, empty, "empty file")
+    assert not out.exists()
+    data = made[kind].read_bytes()
+    cut = tmp_path / f"cut.{kind}"
+    cut.write_bytes(_cut(data, len(data) // 2))
+    code, err = cli(capsys, "merge", "--body", made["body"], "--face", cut, "--out", out)
+    assert_skip(code, err, cut, "dropped the unterminated last line")
+    with pytest.warns(UserWarning, match="dropped"):
+        assert 0 < read_channels(cut).n_frames < N
+
+
+# --------------------------------------------------------------------------------------
+# Video, images, folders, webcams
+# --------------------------------------------------------------------------------------
+
+@pytest.fixture
+def video(shared: Path) -> Callable[[str], Path]:
+    return lambda name: shared / "real" / "video" / name
+
+
+def test_truncated_video_that_cannot_open(video: Callable[[str], Path], tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    """single_face.mp4 keeps its index (moov) at the end: cut in half, nothing opens.
+    Found before MediaPipe is needed."""
+    data = video("single_face.mp4").read_bytes()
+    src = tmp_path / "cut.mp4"
+    src.write_bytes(_cut(data, len(data) // 2))
+    out = tmp_path / "out.bvh"
+    code, err = cli(capsys, "capture", src, "--parts", "face", "--bvh", out, "-q")
+    assert_error(code, err, src, "OpenCV cannot open this video")
+    assert not out.exists()
+
+
+@needs_mediapipe
+def test_truncated_video_keeps_the_frames_that_decode(video: Callable[[str], Path],
+                                                      tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    """WolfgangLanger_Pexels.mp4 has its index first: cut in half, the first half decodes."""
+    data = video("WolfgangLanger_Pexels.mp4").read_bytes()
+    src = tmp_path / "cut.mp4"
+    src.write_bytes(_cut(data, len(data) // 2))
+    out = tmp_path / "out.bvh"
+    code, err = cli(capsys, "capture", src, "--parts", "face", "--bvh", out, "-q")
+    line = assert_skip(code, err, src, "could be decoded (file cut short or damaged?)")
+    assert "of the 472 frames" in line
+    assert 0 < bvh.load(out).n_frames < 472
+
+
+@pytest.mark.parametrize("name", ["empty.png", "empty.mp4"])
+def test_zero_size_image_or_video(tmp_path: Path, name: str,
+                                  capsys: pytest.CaptureFixture[str]) -> None:
+    src = tmp_path / name
+    src.write_bytes(b"")
+    out = tmp_path / "out.bvh"
+    code, err = cli(capsys, "capture", src, "--parts", "face", "--bvh", out, "-q")
+    assert_error(code, err, src, "empty file (0 bytes)")
+    assert not out.exists()
+
+
+@needs_mediapipe
+def test_grey_image(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    src = tmp_path / "grey.png"
+    cv2.imwrite(str(src), np.full((360, 640, 3), 128, np.uint8))
+    out = tmp_path / "out.bvh"
+    code, err = cli(capsys, "capture", src, "--parts", "face", "--bvh", out, "-q")
+    assert_error(code, err, src, "no face found in this image")
+    assert not out.exists()
+
+
+@needs_mediapipe
+def test_folder_of_mixed_files_skips_what_is_not_an_image(shared: Path, tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture[str]
+                                                          ) -> None:
+    folder = tmp_path / "mixed"
+    folder.mkdir()
+    (folder / "a.jpg").write_bytes((shared / "real" / "images" / "single_face.jpg").read_bytes())
+    (folder / "notes.txt").write_text("taken on a Tuesday\n")
+    (folder / "sub").mkdir()
+    out = tmp_path / "out.bvh"
+    code, err = cli(capsys, "capture", folder, "--parts", "face", "--bvh", out, "-q")
+    line = assert_skip(code, err, folder, "skipped 2 entries that are not images")
+    assert "notes.txt" in line
+    assert bvh.load(out).n_frames == 1
+
+
+def test_folder_with_an_image_that_does_not_decode(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    """Found up front, before MediaPipe and before any output is opened."""
+    folder = tmp_path / "mixed"
+    folder.mkdir()
+    cv2.imwrite(str(folder / "a.png"), np.full((36, 64, 3), 128, np.uint8))
+    (folder / "b.png").write_text("not a picture\n")
+    out = tmp_path / "out.bvh"
+    code, err = cli(capsys, "capture", folder, "--parts", "face", "--bvh", out, "-q")
+    assert_error(code, err, folder / "b.png", "not an image OpenCV can read")
+    assert not out.exists()
+
+
+def test_folder_without_images(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    folder = tmp_path / "notes"
+    folder.mkdir()
+    (folder / "notes.txt").write_text("nothing to see\n")
+    code, err = cli(capsys, "capture", folder, "--parts", "face", "--bvh",
+                    tmp_path / "out.bvh", "-q")
+    assert_error(code, err, folder, "folder holds no images")
+
+
+def test_webcam_that_does_not_exist_fails_fast(tmp_path: Path) -> None:
+    """In a subprocess with a timeout: a hang fails the test instead of the run."""
+    out = tmp_path / "out.bvh"
+    start = time.monotonic()
+    done = subprocess.run([sys.executable, "-m", "mocapnet_total", "capture", "57",
+                           "--parts", "face", "--bvh", str(out), "-q"],
+                          capture_output=True, text=True, timeout=120)
+    assert time.monotonic() - start < 60
+    assert done.returncode == EXIT_ERROR, done.stderr
+    assert "Traceback" not in done.stderr
+    ours = [line for line in done.stderr.splitlines() if line.startswith("mocapnet-total")]
+    assert ours == ["mocapnet-total: error: webcam 57 does not exist or cannot be opened"]
+    assert not out.exists()
+
+
+# --------------------------------------------------------------------------------------
+# Outputs that cannot be written, and bugs
+# --------------------------------------------------------------------------------------
+
+def test_an_output_that_cannot_be_written(tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    head, frames = _sample_lines()
+    src = _write_jsonl(tmp_path / "src.jsonl", head, frames[:3])
+    blocker = tmp_path / "file"
+    blocker.write_text("a file, not a folder\n")
+    out = blocker / "out.bvh"
+    code, err = cli(capsys, "capture", src, "--parts", "face", "--bvh", out, "-q")
+    assert_error(code, err, out, "Not a directory")
+
+
+def test_an_unforeseen_exception_is_one_line_not_a_traceback(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from mocapnet_total import cli as cli_module
+
+    def broken(*args: object, **kwargs: object) -> int:
+        raise RuntimeError("something\nthe code did not expect")
+
+    monkeypatch.setattr(cli_module, "_run_capture", broken)
+    code, err = cli(capsys, "capture", SAMPLE, "--bvh", tmp_path / "o.bvh", "-q")
+    assert code == cli_module.EXIT_INTERNAL and "Traceback" not in err
+    assert err.strip() == ("mocapnet-total: internal error: RuntimeError: something the code "
+                           "did not expect (a bug; rerun with -v for the traceback and please "
+                           "report it)")
+
+
+# --------------------------------------------------------------------------------------
+# The README's table names only tests that exist
+# --------------------------------------------------------------------------------------
+
+def test_every_row_of_the_readme_table_names_tests_that_exist() -> None:
+    import re
+
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    section = text.split("\n## Bad input\n", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in section.splitlines() if line.startswith("| ")][1:]  # no header
+    assert len(rows) >= 20
+    files = {"test_bad_inputs.py", "test_crash_safety.py", "test_capture.py"}
+    done = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
+                           "-p", "no:cacheprovider", *(f"tests/{f}" for f in sorted(files))],
+                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    collected = {line.strip() for line in done.stdout.splitlines() if "::" in line}
+    collected |= {c.split("[", 1)[0] for c in collected}  # a name without its parameters
+    short = {c.split("::", 1)[1] for c in collected if c.startswith("tests/test_bad_inputs.py")}
+    for row in rows:
+        names = re.findall(r"`([^`]+)`", row.rsplit("|", 2)[1])
+        assert names, row
+        for name in names:
+            assert name in short or name in collected, f"{name} (README row {row[:60]}...)"
