@@ -297,3 +297,42 @@ def test_cli_body_without_face_joints(body: bvh.Motion, body_file: Path,
     with pytest.raises(InputError, match="lacks the face joints neck1, head") as info:
         _cli("--body", faceless, "--face", body_file, "--out", tmp_path / "o.bvh")
     assert info.value.path == str(faceless)
+
+
+def test_a_face_joint_in_another_rotation_order_keeps_its_rotation(body: bvh.Motion) -> None:
+    """The face BVH lists jaw and an eye as X Y Z (the body: Z X Y): merging re-expresses
+    the same rotation in the body's order instead of copying angles by name."""
+    import dataclasses
+
+    from mocapnet_total.armature import euler_to_matrix, matrix_to_euler
+
+    face = _smooth_face(len(body.frames))
+    arm = face.armature
+    joints = ("jaw", "eye.r")
+    rng = np.random.default_rng(4)
+    for j in joints:  # all three axes turned, or the orders could not be told apart
+        face.frames[:, arm.joint_columns(j)] = rng.uniform(-20, 20, (face.n_frames, 3))
+    xyz = ("Xrotation", "Yrotation", "Zrotation")
+    other = Armature([dataclasses.replace(j, channels=xyz) if j.name in joints else j
+                      for j in arm.joints])
+    frames = np.zeros((face.n_frames, other.n_channels))
+    for k, name in enumerate(other.channel_names):
+        if name in arm.channel_names:
+            frames[:, k] = face.channel(name)
+    for j in joints:
+        zxy = face.frames[:, [arm.channel_index(f"{j}_{c}") for c in arm.channels[
+            arm.joint_index(j)]]]
+        frames[:, [other.channel_index(f"{j}_{c}") for c in xyz]] = \
+            matrix_to_euler(euler_to_matrix(zxy, "ZXY"), "XYZ")
+    reordered = bvh.Motion(other, frames, face.frame_time)
+    for j in joints:  # the two faces are the same motion, written differently
+        np.testing.assert_allclose(_world_rotation(reordered, j), _world_rotation(face, j),
+                                   atol=1e-9)
+    merged = merge_face_into_body(body, reordered)
+    reference = merge_face_into_body(body, face)
+    for j in joints:
+        np.testing.assert_allclose(_world_rotation(merged, j), _world_rotation(reference, j),
+                                   atol=1e-9)
+        cols = merged.armature.joint_columns(j)
+        np.testing.assert_allclose(merged.frames[:, cols], reference.frames[:, cols],
+                                   atol=1e-6)

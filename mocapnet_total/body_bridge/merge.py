@@ -163,6 +163,24 @@ def _relative_to_parent(armature: Armature, frames: NDArray[np.float64], joint: 
     return matrix_to_euler(local, order)
 
 
+def _reorder_rotations(out: NDArray[np.float64], body: Armature, face: Armature,
+                       names: Sequence[str], values: NDArray[np.float64]) -> None:
+    """Joints whose three rotations the face lists in another order than the body: the
+    same rotation re-expressed in the body's order (copying angles by name would not be)."""
+    col = {c: k for k, c in enumerate(names)}
+    for joint in dict.fromkeys(_joint_of(c) for c in names):
+        if joint not in face.joint_names or joint not in body.joint_names:
+            continue
+        src = rotation_order(face.channels[face.joint_index(joint)])
+        dst = rotation_order(body.channels[body.joint_index(joint)])
+        if len(src) != 3 or len(dst) != 3 or src == dst \
+                or any(f"{joint}_{a}rotation" not in col for a in src):
+            continue
+        angles = values[:, [col[f"{joint}_{a}rotation"] for a in src]]
+        out[:, [body.channel_index(f"{joint}_{a}rotation") for a in dst]] = \
+            matrix_to_euler(euler_to_matrix(angles, src), dst)
+
+
 def _check_frames(body: Motion, face: ChannelTable | Motion, face_name: str | None) -> int:
     """Frames to merge; warns where the counts or frame times differ."""
     nb, nf = body.n_frames, face.n_frames
@@ -193,6 +211,8 @@ def _merge(body: Motion, face: ChannelTable | Motion, face_channels: Sequence[st
     arm = body.armature
     out = body.frames.copy()
     out[:n, [arm.channel_index(c) for c in names]] = values[:n]
+    _reorder_rotations(out[:n], arm, face.armature if isinstance(face, Motion)
+                       else default_armature(), names, values[:n])
     replaced = list(names)
     neck_cols = _rotation_cols(arm, NECK)
     takes_head_pose = any(_joint_of(c) == NECK for c in names)
