@@ -67,7 +67,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         from mocapnet_total.evaluate import synthetic
 
         levels = synthetic.NOISE_LEVELS if not args.noise else tuple(args.noise)
-        report = synthetic.evaluate_synthetic(args.n, refine=args.refine, noise_levels=levels,
+        report = synthetic.evaluate_synthetic(args.n, refine=args.refine,
+                                              refine_for=args.refine_for, noise_levels=levels,
                                               plots=args.plots)
         table = synthetic.markdown(report)
     else:
@@ -75,6 +76,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
         inputs = rig_fit.expand_inputs(args.inputs) if args.inputs else None
         report = real.evaluate_real(inputs, args.image_size, camera, refine=args.refine,
+                                    refine_for=args.refine_for,
                                     plots=args.plots, progress=not args.quiet)
         table = real.markdown(report)
     print(table)
@@ -109,6 +111,8 @@ def _add_evaluate(p: argparse.ArgumentParser) -> Handler:
                         "0 0.01 0.015 0.02 0.04)")
     p.add_argument("--refine", type=int, default=0, metavar="N",
                    help="synthetic, real: also evaluate FaceCapture(refine=N)")
+    p.add_argument("--refine-for", choices=["pose", "armature"], default="pose",
+                   help="with --refine: what the refinement fits (see capture --help)")
     p.add_argument("--plots", metavar="DIR",
                    help="synthetic, real: write PNG plots into DIR (synthetic: error vs "
                         "yaw, error vs noise, cumulative head-pose/gaze error; real: "
@@ -178,7 +182,8 @@ def _face_capture(args: argparse.Namespace):
     from mocapnet_total.smoothing import OneEuroConfig
 
     return FaceCapture(args.models, policy=args.policy, eyes_together=args.eyes_together,
-                       smoothing=OneEuroConfig() if args.smooth else None, refine=args.refine)
+                       smoothing=OneEuroConfig() if args.smooth else None, refine=args.refine,
+                       refine_for=args.refine_for)
 
 
 def _run_capture(source_path: str, outputs, args: argparse.Namespace) -> int:
@@ -220,6 +225,12 @@ def _capture_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--refine", type=int, default=0, metavar="N",
                    help="refine each frame by N rig least-squares evaluations from the "
                         "network's answer (e.g. 30): much better head pose, ~0.1 s a frame")
+    p.add_argument("--refine-for", choices=["pose", "armature"], default="pose",
+                   help="with --refine: 'pose' fits pose, expression and the person's face "
+                        "shape (best head pose, gaze and expression values); 'armature' "
+                        "then refits the expression on the armature's own face, pose and "
+                        "gaze held, so the BVH reproduces the landmarks best on MocapNET's "
+                        "armature")
     p.add_argument("--models", metavar="DIR",
                    help="face models from 'mocapnet-total train' (default: the shipped ones)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")

@@ -204,3 +204,32 @@ print("ok")
                          timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
+
+
+def test_refine_for_the_armature_keeps_pose_and_gaze_and_fits_the_mean_face(
+        faces: np.ndarray) -> None:
+    """``refine_for="armature"`` refits the expression on the armature's own (mean) face
+    with pose and gaze held: the same head pose and gaze as the plain refinement, and a
+    BVH that reproduces the landmarks better on the armature."""
+    from mocapnet_total.camera import default_camera
+    from mocapnet_total.face.capture import reproject
+    from mocapnet_total.face.fit import procrustes_nme
+
+    pts = faces[:3]
+    pose = FaceCapture(refine=15).process_batch(pts, SIZE)
+    arm = FaceCapture(refine=15, refine_for="armature").process_batch(pts, SIZE)
+    np.testing.assert_array_equal(arm.head_rotation, pose.head_rotation)
+    np.testing.assert_array_equal(arm.head_translation, pose.head_translation)
+    for side in ("right", "left"):
+        np.testing.assert_allclose(arm.gaze[side], pose.gaze[side], atol=1e-12)
+    assert not np.allclose(arm.values, pose.values)
+
+    def nme(batch: object) -> float:
+        px = reproject(batch, default_camera(SIZE))  # type: ignore[arg-type]
+        return float(np.mean([procrustes_nme(px[i, :68], pts[i, :68, :2],
+                                             np.ones(68, dtype=bool))
+                              for i in range(len(pts))]))
+
+    assert nme(arm) < nme(pose)
+    with pytest.raises(InputError, match="refine_for"):
+        FaceCapture(refine_for="body")  # type: ignore[arg-type]

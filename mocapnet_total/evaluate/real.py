@@ -450,7 +450,8 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
                   image_size: tuple[int, int] | None = None, camera: Camera | None = None,
                   *, face_landmarker: str | Path | None = None, frames: int | None = None,
                   smoothing: OneEuroConfig | None = None, models_dir: str | Path | None = None,
-                  refine: int = 0, plots: str | Path | None = None,
+                  refine: int = 0, refine_for: str = "pose",
+                  plots: str | Path | None = None,
                   progress: bool = True) -> dict:
     """The report: ``{"protocol", "sets": {NAME: …}, "overall": …, "goal": …}``.
 
@@ -472,7 +473,7 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
     the shipped ``samples/face_landmarker``); a sequence is compared where a file with its
     name exists. ``frames``: only the first that many frames of each sequence.
     ``smoothing``: the One Euro config for the jitter comparison (default
-    ``OneEuroConfig()``). ``refine`` > 0 adds ``FaceCapture(refine=refine)`` as the
+    ``OneEuroConfig()``). ``refine`` > 0 adds ``FaceCapture(refine=refine, refine_for=…)`` as the
     method ``"capture_refined"`` (slow: a rig least squares per frame). ``plots``: a
     folder to write the figures of :mod:`mocapnet_total.evaluate.plots` to (their paths
     are listed under ``"plots"``).
@@ -482,7 +483,9 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
     models = None if models_dir is None else str(models_dir)
     fc = FaceCapture(models_dir=models)
     fc_smooth = FaceCapture(models_dir=models, smoothing=smoothing or OneEuroConfig())
-    fc_refined = FaceCapture(models_dir=models, refine=refine) if refine > 0 else None
+    fc_refined = (FaceCapture(models_dir=models, refine=refine,
+                              refine_for=refine_for)  # type: ignore[arg-type]
+                  if refine > 0 else None)
     methods = (*METHODS, REFINED) if fc_refined is not None else METHODS
     sets: dict = {}
     for path in paths:

@@ -81,6 +81,7 @@ def _run(fc: FaceCapture, s: Samples) -> tuple[object, float]:
 
 
 def evaluate_synthetic(n: int = 2000, fc: FaceCapture | None = None, refine: int = 0,
+                       refine_for: str = "pose",
                        noise_levels: tuple[float, ...] = NOISE_LEVELS,
                        plots: str | Path | None = None) -> dict:
     """The report: per noise level, errors of FaceCapture and of the PnP baseline.
@@ -91,10 +92,10 @@ def evaluate_synthetic(n: int = 2000, fc: FaceCapture | None = None, refine: int
     error (``per_face``, for the cumulative curves). ``plots``: a folder for the PNGs of
     :func:`mocapnet_total.evaluate.plots.write_synthetic_plots` (listed under "plots").
     """
-    fc = fc or FaceCapture(policy="neutral", refine=refine)
+    fc = fc or FaceCapture(policy="neutral", refine=refine, refine_for=refine_for)  # type: ignore[arg-type]
     # Frames here are unrelated stills: give each its own camera batch, no holding.
     report: dict = {"n": n, "seed": EVAL_SEED, "yaw": [-60, 60], "pitch": [-30, 30],
-                    "refine": fc.refine, "noise_levels": {}}
+                    "refine": fc.refine, "refine_for": fc.refine_for, "noise_levels": {}}
     for noise in noise_levels:
         s = generate(n, seed=EVAL_SEED, config=_config(noise))
         r, seconds = _run(fc, s)
@@ -187,7 +188,8 @@ def reference_level(report: dict) -> str:
 def markdown(report: dict) -> str:
     levels = report["noise_levels"]
     rows = [f"{report['n']} unseen faces (identities never seen in training) per level, "
-            f"yaw ±60°, pitch ±30°; refine = {report.get('refine', 0)}", "",
+            f"yaw ±60°, pitch ±30°; refine = {report.get('refine', 0)}"
+            + (f" (for the {report.get('refine_for')})" if report.get("refine") else ""), "",
             "| noise (d_outer) | head pose mean (°) | solvePnP mean (°) | gaze mean (°) | "
             "jaw open MAE (°) | translation (mm) | faces/s |", "|---|---|---|---|---|---|---|"]
     for level, r in levels.items():

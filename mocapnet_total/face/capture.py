@@ -51,6 +51,7 @@ from mocapnet_total.smoothing import OneEuro, OneEuroConfig
 
 REGION_NAMES = ("head", "reye", "leye", "mouth")
 Policy = Literal["hold", "neutral"]
+RefineFor = Literal["pose", "armature"]
 _PARALLEL_MIN_FRAMES = 256  # below this, threads cost more than they save
 DEFAULT_TRANSLATION = np.array([0.0, 0.0, 0.6])  # metres: where a never-seen head is put
 _GAZE = {"eye.r_Xrotation", "eye.r_Yrotation", "eye.l_Xrotation", "eye.l_Yrotation"}
@@ -106,6 +107,10 @@ class FaceCapture:
     channel and the identity) from the network's answer on each frame whose head region
     ran: far more accurate head pose (the identity is estimated, not assumed), at
     ~0.1 s a frame instead of ~1 ms — for offline work (see the README's numbers).
+    ``refine_for="armature"`` then refits the expression channels (pose and gaze held)
+    on the armature's own face, the mean identity, which is what a BVH is played on:
+    the BVH then reproduces the landmarks best on MocapNET's armature, its channel values
+    absorbing the person's face shape (a long chin reads as more jaw opening).
     ``threads`` > 1 runs the region models side by side on large batches (one
     onnxruntime thread each); single frames always run on one thread.
     State (held values, filter) carries from call to call; ``reset()`` clears it.
@@ -114,14 +119,16 @@ class FaceCapture:
     def __init__(self, models_dir: str | None = None, threshold: float = 0.4,
                  max_missing: float = MAX_MISSING, policy: Policy = "hold",
                  eyes_together: bool = False, smoothing: OneEuroConfig | None = None,
-                 threads: int = 1, refine: int = 0) -> None:
+                 threads: int = 1, refine: int = 0, refine_for: RefineFor = "pose") -> None:
         if policy not in ("hold", "neutral"):
             raise InputError(f"policy must be 'hold' or 'neutral', got {policy!r}")
         if not 0.0 <= threshold <= 1.0:
             raise InputError(f"threshold must lie in [0, 1], got {threshold!r}")
         self.threshold, self.max_missing = float(threshold), float(max_missing)
         self.policy, self.eyes_together = policy, eyes_together
-        self.refine = int(refine)
+        if refine_for not in ("pose", "armature"):
+            raise InputError(f"refine_for must be 'pose' or 'armature', got {refine_for!r}")
+        self.refine, self.refine_for = int(refine), refine_for
         # One onnxruntime thread per model; ``threads`` > 1 runs the models side by side.
         self.models: dict[str, RegionModel] = {
             name: load_region(name, models_dir, 1) for name in TASKS}
@@ -346,7 +353,16 @@ class FaceCapture:
                                    translation[i])
             fit = fit_face(pts[i], Camera(*intr[i]), self.rig, initial=start,
                            max_nfev=self.refine)
-            for name, v in fit.channels.items():
+            channels = fit.channels
+            if self.refine_for == "armature":  # the same pose and gaze on the mean face
+                n_fixed = 6 + len(channels)
+                hold = np.zeros(n_fixed, dtype=bool)
+                hold[:6] = True
+                hold[6:] = [name in _GAZE for name in channels]
+                channels = fit_face(pts[i], Camera(*intr[i]), self.rig, identity=False,
+                                    initial=fit.params[:n_fixed], max_nfev=self.refine,
+                                    hold=hold).channels
+            for name, v in channels.items():
                 values[i, self._col[name]] = v
             rotation[i], translation[i] = fit.head_rotation, fit.head_translation
             values[i, self._out_cols["head"]] = neck1_from_head_rotation(rotation[i][None])[0]

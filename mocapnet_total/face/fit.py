@@ -85,13 +85,16 @@ def render(rig: Rig, params: np.ndarray, camera: np.ndarray, free: np.ndarray,
 
 def fit_face(points: np.ndarray, camera: Camera, rig: Rig | None = None,
              identity: bool = True, prior: float = 0.02,
-             initial: np.ndarray | None = None, max_nfev: int = 200) -> FitResult:
+             initial: np.ndarray | None = None, max_nfev: int = 200,
+             hold: np.ndarray | None = None) -> FitResult:
     """Least-squares fit of pose, expression and identity to one face's 70 points.
 
     ``points`` (70, 3) is ``[x_px, y_px, confidence]``; points under the confidence
     threshold are ignored (a pupil missing from a 68-point annotation, say). ``prior``
     weighs a pull of every channel and identity coefficient towards 0, so directions the
-    landmarks do not determine stay neutral instead of wandering.
+    landmarks do not determine stay neutral instead of wandering. ``hold``: a boolean mask
+    over the parameters (rotation vector, translation, free channels, identity) that keeps
+    those at ``initial``.
     """
     rig = rig or load_rig()
     pts = np.asarray(points, dtype=float)
@@ -111,8 +114,18 @@ def fit_face(points: np.ndarray, camera: Camera, rig: Rig | None = None,
     hi = np.r_[[np.inf] * 6, [rig.channels[i].hi for i in free], [2.0] * k]
     x0 = np.clip(x0, lo, hi)
     target = pts[visible, :2]
+    free_p = np.ones(len(x0), dtype=bool) if hold is None else ~np.asarray(hold, dtype=bool)
+    if free_p.shape != x0.shape:
+        raise ValueError(f"hold must have {len(x0)} entries, got {free_p.shape}")
 
-    def residuals_batch(x: np.ndarray) -> np.ndarray:
+    def full(xf: np.ndarray) -> np.ndarray:
+        """Rows of the fitted parameters → rows of every parameter (held ones fixed)."""
+        x = np.repeat(x0[None], len(xf), axis=0)
+        x[:, free_p] = xf
+        return x
+
+    def residuals_batch(xf: np.ndarray) -> np.ndarray:
+        x = full(xf)
         px = render(rig, x, cam, free, identity)[:, visible]
         r_pts = ((px - target) / scale).reshape(len(x), -1)
         r_prior = prior * np.c_[x[:, 6:6 + len(free)] / spans, x[:, 6 + len(free):]]
@@ -122,15 +135,15 @@ def fit_face(points: np.ndarray, camera: Camera, rig: Rig | None = None,
         return residuals_batch(x[None])[0]
 
     def jac(x: np.ndarray) -> np.ndarray:
-        h = np.r_[[1e-4] * 3, [1e-4] * 3, [1e-2] * len(free), [1e-3] * k]
+        h = np.r_[[1e-4] * 3, [1e-4] * 3, [1e-2] * len(free), [1e-3] * k][free_p]
         # One-sided steps that stay inside the bounds.
-        step = np.where(x + h > hi, -h, h)
+        step = np.where(x + h > hi[free_p], -h, h)
         xs = x[None, :] + np.diag(step)
         return ((residuals_batch(xs) - fun(x)[None]) / step[:, None]).T
 
-    res = least_squares(fun, x0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
-                        max_nfev=max_nfev)
-    x = res.x
+    res = least_squares(fun, x0[free_p], jac=jac, bounds=(lo[free_p], hi[free_p]),
+                        method="trf", x_scale="jac", max_nfev=max_nfev)
+    x = full(res.x[None])[0]
     px = render(rig, x, cam, free, identity)[0]
     values = np.zeros(len(rig.channels))
     values[free] = x[6:6 + len(free)]
