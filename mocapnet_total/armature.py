@@ -15,7 +15,7 @@ from __future__ import annotations
 import difflib
 import json
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 from importlib import resources
 from typing import Any
@@ -224,6 +224,28 @@ class Armature:
         starts = self._channel_starts[:-1]
         self._kinematics = tuple(_joint_kinematics(j.channels, int(start))
                                  for j, start in zip(self.joints, starts, strict=True))
+
+    def subset(self, joints: Iterable[str]) -> Armature:
+        """The armature of ``joints`` and all their ancestors, in file order.
+
+        A kept joint whose children are all left out gets an End Site where its first
+        child was, so its bone keeps its length and the file stays valid BVH.
+        """
+        keep: set[str] = set()
+        for name in joints:
+            k = self.joint_index(name)
+            while k >= 0 and self.joint_names[k] not in keep:
+                keep.add(self.joint_names[k])
+                k = int(self.parents[k])
+        out = []
+        for j in self.joints:
+            if j.name not in keep:
+                continue
+            children = [c for c in self.joints if c.parent == j.name]
+            if j.end_site is None and children and not any(c.name in keep for c in children):
+                j = replace(j, end_site=children[0].offset)
+            out.append(j)
+        return Armature(out)
 
     # -- look-ups -----------------------------------------------------------------------
 

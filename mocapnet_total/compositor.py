@@ -123,7 +123,8 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
                                        source.image_size, image_every,
                                        spawn=outputs.spawn, connect=outputs.connect)
             stack.callback(recorder.close)
-        bvh = stack.enter_context(BvhWriter(outputs.bvh, arm, frame_time)) \
+        bvh_arm, bvh_cols = parts_armature(arm, parts)
+        bvh = stack.enter_context(BvhWriter(outputs.bvh, bvh_arm, frame_time)) \
             if outputs.bvh else None
         channel_sinks = [stack.enter_context(channel_writer(p, fc.channel_names, frame_time))
                          for p in (outputs.csv, outputs.jsonl) if p and "face" in parts]
@@ -158,7 +159,7 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
             elif "face" in parts:
                 rows[:, face_cols] = face.values
             if bvh is not None:
-                bvh.write(rows)
+                bvh.write(rows[:, bvh_cols])
             for i, f in enumerate(batch):
                 for sink in channel_sinks:
                     sink.write(f.index, f.t, face.values[i], **_extra(face, i))
@@ -175,6 +176,29 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
             bar.update(len(batch))
     summary.seconds = time.perf_counter() - start
     return summary
+
+
+def parts_armature(arm: Armature, parts: Iterable[str]) -> tuple[Armature, np.ndarray]:
+    """The BVH's armature for ``parts`` and its columns in ``arm``'s frames.
+
+    All three parts: the whole armature. Otherwise only the joints of the parts asked
+    for and their ancestors, so a face-only BVH holds hip → … → neck1, head and the face
+    bones (the hip carries the head's position), a body-only one no face and no fingers.
+    """
+    from mocapnet_total.body_bridge.merge import neck_up_joints
+    from mocapnet_total.body_bridge.solver import hand_channels
+
+    parts = set(parts)
+    if parts >= set(PARTS):
+        return arm, np.arange(arm.n_channels)
+    face = set(neck_up_joints(arm))
+    fingers = {c.rsplit("_", 1)[0] for c in hand_channels(arm)}
+    joints = ((face if "face" in parts else set())
+              | (fingers if "hands" in parts else set())
+              | ({j for j in arm.joint_names if j not in face | fingers}
+                 if "body" in parts else set()))
+    sub = arm.subset(j for j in arm.joint_names if j in joints)
+    return sub, np.array([arm.channel_index(c) for c in sub.channel_names], dtype=np.intp)
 
 
 def _body_solver(arm: Armature, parts: tuple[str, ...], source: FrameSource,

@@ -394,3 +394,23 @@ def test_default_armature_file_is_what_the_script_builds() -> None:
     assert module.mirror_name("toe1-1.L") == "toe1-1.R"
     assert module.mirror_name("levator02.l") == "levator02.r"
     assert module.mirror_name("lowerlip") == "lowerlip"
+
+
+def test_subset_keeps_ancestors_and_gives_cut_bones_an_end_site() -> None:
+    from mocapnet_total.armature import JointNotFoundError
+
+    arm = default_armature()
+    sub = arm.subset(["jaw"])
+    names = sub.joint_names
+    assert names[0] == "hip" and {"neck1", "head", "jaw"} <= set(names)
+    assert names == [j for j in arm.joint_names if j in set(names)]  # file order kept
+    assert "rShldr" not in names and "eye.r" not in names
+    k = sub.joint_index("head")  # its other children are gone, jaw's chain stays
+    assert sub.end_sites[k] is None
+    chest = sub.joint_index("chest")
+    assert sub.end_sites[chest] is None  # neck still hangs under it
+    hand = arm.subset(["rHand"])
+    np.testing.assert_allclose(hand.end_sites[hand.joint_index("rHand")],
+                               arm.offsets[[j.parent for j in arm.joints].index("rHand")])
+    with pytest.raises(JointNotFoundError):
+        arm.subset(["nose_tip"])

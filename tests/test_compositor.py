@@ -54,16 +54,37 @@ def test_a_video_without_any_face_gives_neutral_frames_not_a_crash(tmp_path: Pat
     assert "face visible in 0%" in capsys.readouterr().out
 
 
-def test_face_only_parts_leave_the_body_at_rest(tmp_path: Path) -> None:
+def test_parts_choose_the_bvh_joints_face_only_and_body_only(tmp_path: Path) -> None:
+    """--parts face writes a face-only BVH (hip → neck1, head, face bones), --parts body
+    one without face or fingers; what they hold equals the whole armature's capture."""
     src = _sample("single_face.jsonl.gz")
-    assert main(["capture", src, "--bvh", str(tmp_path / "f.bvh"), "--parts", "face",
-                 "-q"]) == EXIT_OK
-    m = bvh.load(tmp_path / "f.bvh")
-    assert np.any(m.channel("neck1_Yrotation") != 0)
-    assert np.all(m.channel("rShldr_Zrotation") == 0)
-    assert main(["capture", src, "--bvh", str(tmp_path / "b.bvh"), "--parts", "body",
-                 "-q"]) == EXIT_OK
-    assert np.all(bvh.load(tmp_path / "b.bvh").channel("neck1_Yrotation") == 0)
+    runs = {}
+    for parts in ("face", "body", "body,hands,face"):
+        out = tmp_path / f"{parts.replace(',', '_')}.bvh"
+        assert main(["capture", src, "--bvh", str(out), "--parts", parts, "-q"]) == EXIT_OK
+        runs[parts] = bvh.load(out)
+    full, face, body = runs["body,hands,face"], runs["face"], runs["body"]
+    assert full.armature.n_joints == 165
+    assert {"neck1", "head", "jaw", "eye.r", "hip"} <= set(face.armature.joint_names)
+    assert not {"rShldr", "lThigh", "rIndex1"} & set(face.armature.joint_names)
+    assert "neck1" not in body.armature.joint_names
+    assert not {"rIndex1", "lThumb1"} & set(body.armature.joint_names)
+    assert "rHand" in body.armature.joint_names
+    assert np.any(face.channel("neck1_Yrotation") != 0)
+    def same_columns(part: bvh.Motion) -> np.ndarray:
+        return full.frames[:, [full.armature.channel_index(c)
+                               for c in part.armature.channel_names]]
+
+    np.testing.assert_array_equal(face.frames, same_columns(face))
+    shared = [full.armature.joint_index(j) for j in face.armature.joint_names]
+    np.testing.assert_allclose(face.armature.forward_kinematics(face.frames),
+                               full.armature.forward_kinematics(full.frames)[:, shared],
+                               atol=1e-9)
+    # from landmark files the body is at rest; without the face, no head position either
+    hip = [k for k, c in enumerate(body.armature.channel_names) if "position" in c]
+    np.testing.assert_array_equal(np.delete(body.frames, hip, axis=1),
+                                  np.delete(same_columns(body), hip, axis=1))
+    assert np.all(body.frames[:, hip] == 0)
 
 
 def test_outputs_never_overwrite_silently(tmp_path: Path, capsys) -> None:

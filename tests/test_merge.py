@@ -336,3 +336,24 @@ def test_a_face_joint_in_another_rotation_order_keeps_its_rotation(body: bvh.Mot
         cols = merged.armature.joint_columns(j)
         np.testing.assert_allclose(merged.frames[:, cols], reference.frames[:, cols],
                                    atol=1e-6)
+
+
+def test_a_face_only_bvh_from_capture_merges(body: bvh.Motion, tmp_path: Path) -> None:
+    """capture --parts face writes only hip → neck1, head and the face: merge takes it."""
+    from importlib import resources
+
+    src = resources.files("mocapnet_total.samples").joinpath("landmarks",
+                                                              "single_face.jsonl.gz")
+    from mocapnet_total.cli import main
+
+    out = tmp_path / "face.bvh"
+    assert main(["capture", str(src), "--parts", "face", "--bvh", str(out), "-q"]) == 0
+    face = bvh.load(out)
+    assert face.armature.n_joints < body.armature.n_joints
+    n = min(face.n_frames, body.n_frames)
+    with pytest.warns(MergeWarning, match="frames"):  # a 72-frame face on a longer body
+        merged = merge_face_into_body(body, face)
+    for name in ("jaw_Xrotation", "eye.r_Yrotation", "oris01_Xrotation"):
+        np.testing.assert_allclose(merged.channel(name)[:n], face.channel(name)[:n])
+    np.testing.assert_allclose(_world_rotation(merged, "head")[:n],
+                               _world_rotation(face, "head")[:n], atol=1e-6)

@@ -18,6 +18,7 @@ import numpy as np
 
 from mocapnet_total.armature import Armature
 from mocapnet_total.camera import Camera
+from mocapnet_total.face.capture import reproject
 from mocapnet_total.face.rig import load_rig
 from mocapnet_total.viz import rerun_log
 from mocapnet_total.viz.drawing import motion_drawing
@@ -52,8 +53,6 @@ class CaptureRecorder:
         Everything but the input images goes as columns, one SDK call per entity and
         batch (``benchmarks/bench_rerun.py`` measures the cost).
         """
-        from mocapnet_total.face.capture import reproject
-
         index = np.array([f.index for f in frames], dtype=np.int64)
         times = np.array([f.t for f in frames], dtype=np.float64)
         drawing = motion_drawing(self.armature, rows, self.rig, self.layout)
