@@ -448,6 +448,13 @@ def test_a_capture_recording_has_every_frame_and_the_heatmaps_the_networks_saw(
     assert _frames(temporal["/world/face/gaze"]["Arrows3D:vectors"]) == frames
     scalar = next(e for e in temporal if e.startswith("/signals/"))
     assert _frames(next(iter(temporal[scalar].values()))) == frames
+    expected_status = FaceCapture().process_batch(read_landmarks(short).face,
+                                                  seq.image_size).regions
+    for region in ("reye", "leye", "mouth", "head"):  # which regions ran, every frame
+        ran = temporal[f"/regions_ran/{region}"]["Scalars:scalars"]
+        assert _frames(ran) == frames
+        assert [v[0] for _, _, v in sorted(ran)] == [
+            rerun_log.REGION_STATUS_VALUE[s] for s in expected_status[region]]
     # no image in a landmark file: the 2D view still shows detected vs reprojected
     assert _frames(temporal["/video/landmarks"]["Points2D:positions"]) == frames
     assert _frames(temporal["/video/reprojected"]["Points2D:positions"]) == frames
@@ -583,7 +590,7 @@ def test_the_blueprint_lays_out_3d_image_heatmaps_and_plots(tmp_path: Path) -> N
             origin = batch.column("ViewBlueprint:space_origin").to_pylist()[0][0]
             views.add((kind, origin))
     assert ("3D", "world") in views and ("2D", "video") in views
-    assert ("TimeSeries", "signals") in views
+    assert ("TimeSeries", "signals") in views and ("TimeSeries", "regions_ran") in views
     assert {("2D", f"heatmaps/{r}") for r in ("head", "reye", "leye", "mouth")} <= views
 
 

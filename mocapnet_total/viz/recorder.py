@@ -61,6 +61,7 @@ class CaptureRecorder:
                              head_axes=drawing.head_axes, gaze=drawing.gaze,
                              signals=drawing.signals)
         regions = face.regions  # type: ignore[attr-defined]
+        rerun_log.log_region_status(self.rec, index, times, regions)
         for region, matrices in face.descriptors.items():  # type: ignore[attr-defined]
             rerun_log.log_ensrm_heatmaps(self.rec, region, index, times, matrices,
                                          regions[region] == "ok")

@@ -139,7 +139,8 @@ def make_blueprint(regions: Sequence[str] = REGIONS) -> rrb.Blueprint:
         rrb.Horizontal(
             rrb.Vertical(rrb.Spatial3DView(origin="world", name="3D", eye_controls=eye),
                          rrb.TimeSeriesView(origin="signals", name="signals"),
-                         row_shares=[3, 2]),
+                         rrb.TimeSeriesView(origin=REGIONS_RAN, name="regions ran"),
+                         row_shares=[6, 4, 1]),
             rrb.Vertical(rrb.Spatial2DView(origin="video", name="image and 2D landmarks"),
                          heatmaps, row_shares=[3, 2]),
             column_shares=[3, 2],
@@ -347,6 +348,21 @@ def log_frame(rec: rr.RecordingStream, frame_index: int, time_s: float, *,
             rec.log(path, rr.Clear(recursive=False))
     for path, value in (signals or {}).items():
         rec.log(f"signals/{path}", rr.Scalars(float(value)))
+
+
+REGIONS_RAN = "regions_ran"
+"""Per face region a series: 1 where its network ran, 0.5 held, 0 neutral."""
+REGION_STATUS_VALUE = {"ok": 1.0, "held": 0.5, "neutral": 0.0}
+
+
+def log_region_status(rec: rr.RecordingStream, frame_indices: ArrayLike, times_s: ArrayLike,
+                      regions: Mapping[str, ArrayLike]) -> None:
+    """Which regions ran on each frame: ``regions[name]`` (F,) of "ok"/"held"/"neutral"."""
+    indexes = _time_columns(frame_indices, times_s)
+    for name, status in regions.items():
+        v = np.array([REGION_STATUS_VALUE.get(str(x), 0.0) for x in np.asarray(status)])
+        rec.send_columns(f"{REGIONS_RAN}/{name}", indexes=indexes,
+                         columns=rr.Scalars.columns(scalars=v))
 
 
 def log_signal_columns(rec: rr.RecordingStream, frame_indices: ArrayLike, times_s: ArrayLike,
