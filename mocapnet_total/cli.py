@@ -138,7 +138,8 @@ def _train(args: argparse.Namespace) -> int:
     regions = ["reye", "mouth", "head"] if args.region == "all" else [args.region]
     for region in regions:
         config = TrainConfig(samples=args.samples, seed=args.seed, epochs=args.epochs,
-                             max_minutes=args.max_minutes)
+                             max_minutes=args.max_minutes, width=args.width,
+                             depth=args.depth)
         card = train(region, config, out_dir=out, progress=not args.quiet)
         width = max(len(c) for c in card["r2"])
         print(f"{region}: {card['samples']} training rows, {card['train_seconds']:.0f} s, "
@@ -160,6 +161,10 @@ def _add_train(p: argparse.ArgumentParser) -> Handler:
     p.add_argument("--out", default="models", metavar="DIR",
                    help="where <region>.onnx and <region>.json go (default ./models)")
     p.add_argument("--seed", type=int, default=d.seed)
+    p.add_argument("--width", type=int, default=d.width,
+                   help=f"hidden layer width (default {d.width})")
+    p.add_argument("--depth", type=int, default=d.depth,
+                   help=f"hidden dense layers, a skip every three (default {d.depth})")
     p.add_argument("--epochs", type=int, default=d.epochs)
     p.add_argument("--max-minutes", type=float, default=d.max_minutes,
                    help="stop a region's training after this long")

@@ -47,7 +47,7 @@ from tqdm import tqdm
 from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, default_camera, project
 from mocapnet_total.errors import InputError
 from mocapnet_total.evaluate.synthetic import rotation_angle
-from mocapnet_total.face.capture import FaceBatch, FaceCapture, reproject
+from mocapnet_total.face.capture import FaceBatch, FaceCapture, RefineFor, reproject
 from mocapnet_total.face.fit import (
     CONFIDENCE_THRESHOLD,
     fit_face,
@@ -450,7 +450,7 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
                   image_size: tuple[int, int] | None = None, camera: Camera | None = None,
                   *, face_landmarker: str | Path | None = None, frames: int | None = None,
                   smoothing: OneEuroConfig | None = None, models_dir: str | Path | None = None,
-                  refine: int = 0, refine_for: str = "pose",
+                  refine: int = 0, refine_for: RefineFor = "pose",
                   plots: str | Path | None = None,
                   progress: bool = True) -> dict:
     """The report: ``{"protocol", "sets": {NAME: …}, "overall": …, "goal": …}``.
@@ -483,8 +483,7 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
     models = None if models_dir is None else str(models_dir)
     fc = FaceCapture(models_dir=models)
     fc_smooth = FaceCapture(models_dir=models, smoothing=smoothing or OneEuroConfig())
-    fc_refined = (FaceCapture(models_dir=models, refine=refine,
-                              refine_for=refine_for)  # type: ignore[arg-type]
+    fc_refined = (FaceCapture(models_dir=models, refine=refine, refine_for=refine_for)
                   if refine > 0 else None)
     methods = (*METHODS, REFINED) if fc_refined is not None else METHODS
     sets: dict = {}

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from mocapnet_total.camera import CAMERA_FROM_BVH
-from mocapnet_total.face.capture import FaceCapture
+from mocapnet_total.face.capture import FaceCapture, RefineFor
 from mocapnet_total.face.channels import BY_NAME
 from mocapnet_total.face.head_pose import neck1_from_head_rotation
 from mocapnet_total.face.rig import load_rig
@@ -81,7 +81,7 @@ def _run(fc: FaceCapture, s: Samples) -> tuple[object, float]:
 
 
 def evaluate_synthetic(n: int = 2000, fc: FaceCapture | None = None, refine: int = 0,
-                       refine_for: str = "pose",
+                       refine_for: RefineFor = "pose",
                        noise_levels: tuple[float, ...] = NOISE_LEVELS,
                        plots: str | Path | None = None) -> dict:
     """The report: per noise level, errors of FaceCapture and of the PnP baseline.
@@ -92,7 +92,7 @@ def evaluate_synthetic(n: int = 2000, fc: FaceCapture | None = None, refine: int
     error (``per_face``, for the cumulative curves). ``plots``: a folder for the PNGs of
     :func:`mocapnet_total.evaluate.plots.write_synthetic_plots` (listed under "plots").
     """
-    fc = fc or FaceCapture(policy="neutral", refine=refine, refine_for=refine_for)  # type: ignore[arg-type]
+    fc = fc or FaceCapture(policy="neutral", refine=refine, refine_for=refine_for)
     # Frames here are unrelated stills: give each its own camera batch, no holding.
     report: dict = {"n": n, "seed": EVAL_SEED, "yaw": [-60, 60], "pitch": [-30, 30],
                     "refine": fc.refine, "refine_for": fc.refine_for, "noise_levels": {}}

@@ -241,7 +241,9 @@ def train(task_name: str, config: TrainConfig, out_dir: Path | None = None,
                      "device": str(device), "history": history,
                      "data_seconds": round(t_data, 1)},
         "train_seconds": round(train_seconds, 1),
-        "command": f"mocapnet-total train --region {task_name} --samples {config.samples}",
+        "command": f"mocapnet-total train --region {task_name} --samples {config.samples}"
+                   + "".join(f" --{k} {getattr(config, k)}" for k in ("width", "depth")
+                             if getattr(config, k) != getattr(TrainConfig(), k)),
     }
     if out_dir is not None:
         export(model, task, Path(out_dir) / f"{task_name}.onnx")
