@@ -280,6 +280,25 @@ def test_landmark_file_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]
 # Landmark files: documented skips
 # --------------------------------------------------------------------------------------
 
+def test_a_bad_line_deep_in_a_long_file_stops_there_keeping_what_came_before(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Landmark JSONL streams in blocks: a problem on a line after the first block is
+    found when the capture reaches it. Error, exit 1, and the outputs keep the complete
+    frames before that block, loadable as after a crash."""
+    from mocapnet_total.sources.jsonl import STREAM_FRAMES
+
+    head, frames = _sample_lines()
+    n = STREAM_FRAMES + 100
+    frames = [dict(frames[k % len(frames)], frame=k, t=round(k / 30, 6)) for k in range(n)]
+    bad = STREAM_FRAMES + 40
+    frames[bad]["face"] = frames[bad]["face"][:68]
+    src = _write_jsonl(tmp_path / "long.jsonl", head, frames)
+    out = tmp_path / "out.bvh"
+    code, err = cli(capsys, "capture", src, "--parts", "face", "--bvh", out, "-q")
+    assert_error(code, err, f"{src}:{bad + 2}", "expected 70 points")
+    assert bvh.load(out).n_frames == STREAM_FRAMES
+
+
 def test_truncated_jsonl_keeps_its_complete_frames(tmp_path: Path,
                                                    capsys: pytest.CaptureFixture[str]) -> None:
     text = gzip.decompress(SAMPLE.read_bytes())
