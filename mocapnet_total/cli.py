@@ -49,8 +49,6 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    import json
-    from pathlib import Path
 
     from mocapnet_total.camera import parse_camera
 
@@ -79,6 +77,14 @@ def _evaluate(args: argparse.Namespace) -> int:
                                     refine_for=args.refine_for,
                                     plots=args.plots, progress=not args.quiet)
         table = real.markdown(report)
+    return _print_and_save(report, table, args)
+
+
+def _print_and_save(report: dict, table: str, args: argparse.Namespace) -> int:
+    """Print a report's Markdown; write it and the JSON where --markdown / --json ask."""
+    import json
+    from pathlib import Path
+
     print(table)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
@@ -322,8 +328,6 @@ def _add_view(p: argparse.ArgumentParser) -> Handler:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    import json
-    from pathlib import Path
 
     from mocapnet_total import bench
 
@@ -334,14 +338,7 @@ def _bench(args: argparse.Namespace) -> int:
                        detector_frames=args.detector_frames, rerun_frames=args.rerun_frames,
                        stages=stages)
     table = bench.markdown(report)
-    print(table)
-    if args.json:
-        Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
-        print(f"wrote {args.json}")
-    if args.markdown:
-        Path(args.markdown).write_text(table + "\n")
-        print(f"wrote {args.markdown}")
-    return EXIT_OK
+    return _print_and_save(report, table, args)
 
 
 def _add_bench(p: argparse.ArgumentParser) -> Handler:
