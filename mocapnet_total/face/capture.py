@@ -106,7 +106,8 @@ class FaceCapture:
     ``refine`` > 0 runs that many least-squares evaluations of the rig (pose, every
     channel and the identity) from the network's answer on each frame whose head region
     ran: far more accurate head pose (the identity is estimated, not assumed), at
-    ~0.1 s a frame instead of ~1 ms — for offline work (see the README's numbers).
+    20–70 ms a frame (3–30 evaluations; 6 already reach what 30 do) instead of ~1.5 ms —
+    for offline work (see the README's numbers).
     ``refine_for="armature"`` then refits the expression channels (pose and gaze held)
     on the armature's own face, the mean identity, which is what a BVH is played on:
     the BVH then reproduces the landmarks best on MocapNET's armature, its channel values
