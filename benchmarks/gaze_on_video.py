@@ -1,0 +1,111 @@
+"""Gaze error on synthetic *videos*: one frame at a time against the One Euro filter.
+
+One frame cannot read gaze below the noise floor (``benchmarks/gaze_noise_floor.py``:
+7.7° at σ = 1.5 % of d_outer), but on video the noise of successive frames is independent
+while the eyes hold still between saccades, so a temporal filter can go under it. Each
+sequence is a held-out identity at 30 fps: the head turns slowly (yaw up to ±30°, pitch
+±15°), the eyes fixate a random target for 0.3–1.2 s and then jump (a saccade), the rest
+of the face holds a random expression, and every frame gets fresh 2D noise. Reported: the
+mean gaze error of FaceCapture without smoothing, with the default One Euro filter
+(``--smooth``), with a stronger one and with the rig refinement, over all frames and
+over frames at least 0.2 s after a saccade (fixations, where a filter's lag no longer
+counts).
+
+    python benchmarks/gaze_on_video.py [--sequences 20] [--seconds 10] [--noise 0.015]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from mocapnet_total import FaceCapture
+from mocapnet_total.camera import CAMERA_FROM_BVH
+from mocapnet_total.face.fit import outer_eye_distance
+from mocapnet_total.face.identity import identity_basis
+from mocapnet_total.face.rig import load_rig
+from mocapnet_total.face.sampling import render_faces
+from mocapnet_total.smoothing import OneEuroConfig
+
+FPS = 30.0
+SIZE = (1280, 720)
+CAMERA = np.array([1280.0, 1280.0, 640.0, 360.0])
+METHODS = {"one frame at a time": {},
+           "--smooth (One Euro, default)": {"smoothing": OneEuroConfig()},
+           "One Euro, min_cutoff 0.5 Hz": {"smoothing": OneEuroConfig(min_cutoff=0.5)},
+           "--refine 6, one frame at a time": {"refine": 6}}
+
+
+def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    cos = np.sum(a * b, axis=-1) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1))
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def sequence(rng: np.random.Generator, frames: int, noise: float
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Noisy 70-point frames (T, 70, 3), true gaze (T, 2, 3), frames since a saccade (T,)."""
+    rig = load_rig()
+    names = [c.name for c in rig.channels]
+    t = np.arange(frames) / FPS
+    values = np.zeros((frames, len(names)))
+    for k, c in enumerate(rig.channels):  # a held expression, half the range
+        if c.estimated and not c.name.startswith("eye."):
+            values[:, k] = rng.uniform(c.lo, c.hi) * 0.5
+    since = np.zeros(frames, dtype=int)
+    start = 0
+    while start < frames:  # fixations and saccades, the same target for both eyes
+        stop = min(frames, start + int(rng.uniform(0.3, 1.2) * FPS))
+        gx, gy = rng.uniform(-20, 20), rng.uniform(-25, 25)
+        for side in ("r", "l"):
+            values[start:stop, names.index(f"eye.{side}_Xrotation")] = gx
+            values[start:stop, names.index(f"eye.{side}_Yrotation")] = gy
+        since[start:stop] = np.arange(stop - start)
+        start = stop
+    f_yaw, f_pitch = rng.uniform(0.05, 0.2, 2)
+    yaw = 30 * np.sin(2 * np.pi * f_yaw * t + rng.uniform(0, 2 * np.pi))
+    pitch = 15 * np.sin(2 * np.pi * f_pitch * t + rng.uniform(0, 2 * np.pi))
+    world = Rotation.from_euler("ZXY", np.c_[np.zeros(frames), pitch, yaw],
+                                degrees=True).as_matrix()
+    rotation = CAMERA_FROM_BVH @ world @ CAMERA_FROM_BVH
+    translation = np.tile([0.0, 0.0, 0.6], (frames, 1))
+    identity = np.tile(rng.uniform(-1.5, 1.5, len(identity_basis().names)), (frames, 1))
+    px, gaze = render_faces(rig, values, identity, rotation, translation,
+                            np.tile(CAMERA, (frames, 1)))
+    sigma = noise * outer_eye_distance(px)[:, None, None]
+    noisy = px + rng.normal(size=px.shape) * sigma
+    return np.concatenate([noisy, np.ones((frames, 70, 1))], axis=-1), gaze, since
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sequences", type=int, default=20)
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--noise", type=float, default=0.015, help="σ per axis, of d_outer")
+    ap.add_argument("--seed", type=int, default=31)
+    args = ap.parse_args()
+    rng = np.random.default_rng(args.seed)
+    frames = int(args.seconds * FPS)
+    errors = {k: [] for k in METHODS}
+    settled = []
+    for _ in range(args.sequences):
+        pts, gaze, since = sequence(rng, frames, args.noise)
+        times = np.arange(frames) / FPS
+        settled.append(since >= int(0.2 * FPS))
+        for name, options in METHODS.items():
+            b = FaceCapture(**options).process_batch(pts, SIZE, CAMERA, times)
+            errors[name].append((angle_deg(b.gaze["right"], gaze[:, 0])
+                                 + angle_deg(b.gaze["left"], gaze[:, 1])) / 2)
+    keep = np.concatenate(settled)
+    print(f"{args.sequences} sequences × {frames} frames at {FPS:g} fps, noise σ = "
+          f"{args.noise:.1%} of d_outer per axis, held-out identities")
+    print("| gaze estimate | mean error, all frames (°) | fixations ≥ 0.2 s after a saccade (°) |")
+    print("|---|---|---|")
+    for name, e in errors.items():
+        e = np.concatenate(e)
+        print(f"| {name} | {e.mean():.2f} | {e[keep].mean():.2f} |")
+
+
+if __name__ == "__main__":
+    main()
