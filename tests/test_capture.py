@@ -233,3 +233,26 @@ def test_refine_for_the_armature_keeps_pose_and_gaze_and_fits_the_mean_face(
     assert nme(arm) < nme(pose)
     with pytest.raises(InputError, match="refine_for"):
         FaceCapture(refine_for="body")  # type: ignore[arg-type]
+
+
+def test_smoothing_filters_the_refined_values_too(faces: np.ndarray) -> None:
+    """refine + smoothing: the refinement runs on each frame, the filter then smooths
+    its output (a still face with fresh noise every frame jitters less), and the head
+    rotation still equals what the written neck1 channels say."""
+    from mocapnet_total.face.head_pose import head_rotation_from_neck1
+    from mocapnet_total.smoothing import OneEuroConfig
+
+    rng = np.random.default_rng(3)
+    still = np.repeat(faces[:1], 12, axis=0)
+    still[:, :, :2] += rng.normal(0, 1.5, still[:, :, :2].shape)
+    times = np.arange(12) / 30.0
+    raw = FaceCapture(refine=6).process_batch(still, SIZE, timestamps=times)
+    smooth = FaceCapture(refine=6, smoothing=OneEuroConfig()).process_batch(
+        still, SIZE, timestamps=times)
+    np.testing.assert_allclose(raw.values[0], smooth.values[0], atol=1e-9)  # no past yet
+    col = list(raw.channel_names).index("jaw_Xrotation")
+    assert np.abs(np.diff(smooth.values[:, col])).mean() < \
+        0.7 * np.abs(np.diff(raw.values[:, col])).mean()
+    neck = [list(smooth.channel_names).index(f"neck1_{a}rotation") for a in "ZXY"]
+    np.testing.assert_allclose(head_rotation_from_neck1(smooth.values[:, neck]),
+                               smooth.head_rotation, atol=1e-12)

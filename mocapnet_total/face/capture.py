@@ -219,16 +219,21 @@ class FaceCapture:
         # 5. hold / neutral for the rest
         for region in REGION_NAMES:
             self._apply_policy(region, values, status[region])
-        # 6. smoothing over time
+        # 6. the optional refinement, frame by frame on the unfiltered values
+        head = self._out_cols["head"]
+        rotation = head_rotation_from_neck1(values[:, head])
+        if self.refine > 0:
+            translation = self._translation(pts, rotation, intr)
+            self._refine(pts, values, rotation, translation, intr, status["head"] == "ok")
+        # 7. smoothing over time (refined values included), then the head's pose from it
         if self._smoothing is not None:
             times = (np.arange(n, dtype=float) / 30.0 if timestamps is None
                      else np.asarray(timestamps, dtype=float))
             values = self._smoothing.run(values, times)
-        # 7. head rotation, translation (and the optional refinement), gaze, hip positions
-        rotation = head_rotation_from_neck1(values[:, self._out_cols["head"]])
-        translation = self._translation(pts, rotation, intr)
-        if self.refine > 0:
-            self._refine(pts, values, rotation, translation, intr, status["head"] == "ok")
+            rotation = head_rotation_from_neck1(values[:, head])
+        if self.refine == 0:  # the refinement fitted its own translation
+            translation = self._translation(pts, rotation, intr)
+        # 8. gaze and hip positions
         values[:, [self._col[f"hip_{a}position"] for a in "XYZ"]] = \
             hip_position(rotation, translation)
         gaze_local = eye_directions(self.rig, values[:, self._rig_cols]) @ CAMERA_FROM_BVH.T
