@@ -102,7 +102,8 @@ class FaceCapture:
     ``policy``: what a region that cannot run gets — "hold" keeps its last value from
     an earlier frame (video), "neutral" sets its channels to 0. ``eyes_together`` fills
     an occluded eye from the visible one (gaze copied, lids and brows mirrored).
-    ``smoothing`` (a One Euro config) filters channels over time; off by default.
+    ``smoothing`` (a One Euro config) filters channels over time, after the refinement
+    when both are on; off by default.
     ``refine`` > 0 runs that many least-squares evaluations of the rig (pose, every
     channel and the identity) from the network's answer on each frame whose head region
     ran: far more accurate head pose (the identity is estimated, not assumed), at
