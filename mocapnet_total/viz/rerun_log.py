@@ -373,8 +373,7 @@ def log_signal_columns(rec: rr.RecordingStream, frame_indices: ArrayLike, times_
     BVH file): one call per series instead of one per value.
     """
     frames = np.asarray(frame_indices, dtype=np.int64)
-    indexes = [rr.TimeColumn("frame", sequence=frames),
-               rr.TimeColumn("time", duration=np.asarray(times_s, dtype=np.float64))]
+    indexes = _time_columns(frames, times_s)
     for path, values in signals.items():
         v = np.asarray(values, dtype=np.float64)
         if v.shape != frames.shape:
