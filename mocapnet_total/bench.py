@@ -114,8 +114,10 @@ def descriptors(pts: np.ndarray) -> dict[str, np.ndarray]:
 def _separate_vs_fused(pts: np.ndarray, calls: int, threads: int) -> dict:
     """The three region sessions one after the other against the fused graph's one call."""
     fused1, fusedn = _session(fused_graph(), 1), _session(fused_graph(), threads)
-    sep1 = {c: load_region(c, threads=1).session for c in SHIPPED_CALLS}
-    sepn = {c: load_region(c, threads=threads).session for c in SHIPPED_CALLS}
+    # graph layout, not weights, is compared: the float32 graphs the fused one is made of
+    sep1 = {c: load_region(c, threads=1, precision="fp32").session for c in SHIPPED_CALLS}
+    sepn = {c: load_region(c, threads=threads, precision="fp32").session
+            for c in SHIPPED_CALLS}
     flat = descriptors(pts)
     n = len(pts)
     one = {c: v[[0, n]] if c == "reye" else v[:1] for c, v in flat.items()}  # frame 0
@@ -257,12 +259,15 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
     out: dict = {"cpu_count": threads, "frames": frames, "calls": calls}
     single = FaceCapture(threads=1)
     single.process_batch(pts[:8], SIZE)
+    single32 = FaceCapture(threads=1, precision="fp32")
 
     def pnp(i: int) -> None:
         cv2.solvePnP(model, px68[i], k, None, flags=cv2.SOLVEPNP_SQPNP)
 
     out["single_frame"] = {
         "FaceCapture.process": _latency(lambda i: single.process(pts[i % frames], SIZE), calls),
+        "FaceCapture.process, float32 networks":
+            _latency(lambda i: single32.process(pts[i % frames], SIZE), calls),
         "cv2.solvePnP (SQPnP, 68 points)": _latency(lambda i: pnp(i % frames), calls),
     }
     mesh = _mesh478(frames)
@@ -271,14 +276,18 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
     for name, task in TASKS.items():
         out["single_frame"][f"eNSRM {name}"] = _latency(
             lambda i, t=task: ensrm(pts[i % frames][None], t.region, variant="dual"), calls)
-    for name, task in TASKS.items():
-        m = load_region(name, threads=1)
-        flat = ensrm(pts[:1], task.region, variant=m.variant).flat()
-        out["single_frame"][f"{name} network"] = _latency(lambda i, m=m, f=flat: m.predict(f),
-                                                          calls)
+    for precision, label in (("int8", ""), ("fp32", ", float32")):
+        for name, task in TASKS.items():
+            m = load_region(name, threads=1, precision=precision)
+            flat = ensrm(pts[:1], task.region, variant=m.variant).flat()
+            out["single_frame"][f"{name} network{label}"] = _latency(
+                lambda i, m=m, f=flat: m.predict(f), calls)
     batch = FaceCapture(threads=threads)
+    batch32 = FaceCapture(threads=threads, precision="fp32")
     out["throughput_fps"] = {
         "FaceCapture.process_batch": _throughput(lambda: batch.process_batch(pts, SIZE), frames),
+        "FaceCapture.process_batch, float32 networks":
+            _throughput(lambda: batch32.process_batch(pts, SIZE), frames),
         "cv2.solvePnP": _throughput(lambda: [pnp(i) for i in range(frames)], frames, 1),
         "MediaPipe 478 → 70 points": _throughput(lambda: face478_to_face70(mesh), frames),
     }
@@ -286,11 +295,12 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
     for name, task in TASKS.items():
         out["throughput_fps"][f"eNSRM {name}"] = _throughput(
             lambda t=task: ensrm(pts, t.region, variant="dual"), frames)
-    for name, task in TASKS.items():
-        m = load_region(name, threads=threads)
-        flat = ensrm(pts, task.region, variant=m.variant).flat()
-        out["throughput_fps"][f"{name} network (one batch)"] = _throughput(
-            lambda m=m, f=flat: m.predict(f), frames)
+    for precision, label in (("int8", ""), ("fp32", ", float32")):
+        for name, task in TASKS.items():
+            m = load_region(name, threads=threads, precision=precision)
+            flat = ensrm(pts, task.region, variant=m.variant).flat()
+            out["throughput_fps"][f"{name} network (one batch{label})"] = _throughput(
+                lambda m=m, f=flat: m.predict(f), frames)
     graphs = _separate_vs_fused(pts, calls, threads)
     out["single_frame"].update(graphs["single_frame"])
     out["throughput_fps"].update(graphs["throughput_fps"])
@@ -368,6 +378,8 @@ def _ratios(r: dict) -> dict:
     out = {
         "FaceCapture single frame / solvePnP (p50)":
             face / sf["cv2.solvePnP (SQPnP, 68 points)"]["p50_ms"],
+        "FaceCapture single frame, int8 / float32 networks (p50)":
+            face / sf["FaceCapture.process, float32 networks"]["p50_ms"],
         "FaceCapture batch fps / solvePnP fps":
             fps["FaceCapture.process_batch"] / fps["cv2.solvePnP"],
     }

@@ -32,6 +32,7 @@ PLANNED = {
     "capture": "video, images, webcam or landmark files -> BVH (+ CSV, JSONL, .rrd)",
     "merge": "replace the neck-up channels of a MocapNET body BVH with face output",
     "train": "train a face region ensemble from synthetic samples and export ONNX",
+    "quantize": "make the int8 copies of trained face models (train does it too)",
     "evaluate": "accuracy reports: rig fit, synthetic, real faces",
     "bench": "speed and memory of every stage",
     "view": "open a .rrd recording, or turn any BVH into one",
@@ -67,17 +68,49 @@ def _evaluate(args: argparse.Namespace) -> int:
         levels = synthetic.NOISE_LEVELS if not args.noise else tuple(args.noise)
         report = synthetic.evaluate_synthetic(args.n, refine=args.refine,
                                               refine_for=args.refine_for, noise_levels=levels,
-                                              plots=args.plots)
+                                              plots=args.plots, precision=args.precision)
         table = synthetic.markdown(report)
     else:
         from mocapnet_total.evaluate import real, rig_fit
 
         inputs = rig_fit.expand_inputs(args.inputs) if args.inputs else None
         report = real.evaluate_real(inputs, args.image_size, camera, refine=args.refine,
-                                    refine_for=args.refine_for,
+                                    refine_for=args.refine_for, precision=args.precision,
                                     plots=args.plots, progress=not args.quiet)
         table = real.markdown(report)
     return _print_and_save(report, table, args)
+
+
+def _precision_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--precision", choices=["int8", "fp32"], default="int8",
+                   help="face networks with 8-bit weights (default: a third of their time "
+                        "on one frame, ~0.1° from float32) or the float32 originals")
+
+
+def _quantize(args: argparse.Namespace) -> int:
+    from mocapnet_total.face.quantize import write_int8
+
+    regions = ["reye", "mouth", "head"] if args.region == "all" else [args.region]
+    for region in regions:
+        entry = write_int8(args.models, region, score=not args.no_score)
+        line = (f"{region}: wrote {entry['file']} ({entry['bytes'] / 1e6:.2f} MB, float32 "
+                f"{entry['float32_bytes'] / 1e6:.2f} MB)")
+        if "difference_from_float32_deg" in entry:
+            d = entry["difference_from_float32_deg"]
+            line += (f"; held-out channels differ from float32 by {d['mean']:.3f}° on "
+                     f"average, {d['max']:.2f}° at most ({d['rows']} rows)")
+        print(line)
+    return EXIT_OK
+
+
+def _add_quantize(p: argparse.ArgumentParser) -> Handler:
+    p.add_argument("--models", required=True, metavar="DIR",
+                   help="a folder of <region>.onnx + <region>.json from 'mocapnet-total "
+                        "train'; <region>.int8.onnx is written beside them")
+    p.add_argument("--region", choices=["reye", "mouth", "head", "all"], default="all")
+    p.add_argument("--no-score", action="store_true",
+                   help="skip the held-out scores (they need the 'train' extra)")
+    return _quantize
 
 
 def _print_and_save(report: dict, table: str, args: argparse.Namespace) -> int:
@@ -119,6 +152,7 @@ def _add_evaluate(p: argparse.ArgumentParser) -> Handler:
                    help="synthetic, real: also evaluate FaceCapture(refine=N)")
     p.add_argument("--refine-for", choices=["pose", "armature"], default="pose",
                    help="with --refine: what the refinement fits (see capture --help)")
+    _precision_option(p)
     p.add_argument("--plots", metavar="DIR",
                    help="synthetic, real: write PNG plots into DIR (synthetic: error vs "
                         "yaw, error vs noise, cumulative head-pose/gaze error; real: "
@@ -153,7 +187,8 @@ def _train(args: argparse.Namespace) -> int:
               f"of d_outer, unseen identities):")
         for c, v in card["r2"].items():
             print(f"  {c:<{width}}  R² {v:6.3f}   MAE {card['mae_degrees'][c]:6.2f}°")
-        print(f"wrote {out / (region + '.onnx')} and {out / (region + '.json')}")
+        print(f"wrote {out / (region + '.onnx')}, {out / (region + '.int8.onnx')} and "
+              f"{out / (region + '.json')}")
     return EXIT_OK
 
 
@@ -194,7 +229,7 @@ def _face_capture(args: argparse.Namespace):
 
     return FaceCapture(args.models, policy=args.policy, eyes_together=args.eyes_together,
                        smoothing=OneEuroConfig() if args.smooth else None, refine=args.refine,
-                       refine_for=args.refine_for)
+                       refine_for=args.refine_for, precision=args.precision)
 
 
 def _run_capture(source_path: str, outputs, args: argparse.Namespace) -> int:
@@ -245,6 +280,7 @@ def _capture_options(p: argparse.ArgumentParser) -> None:
                         "armature")
     p.add_argument("--models", metavar="DIR",
                    help="face models from 'mocapnet-total train' (default: the shipped ones)")
+    _precision_option(p)
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     from mocapnet_total.viz.view import positive_int
@@ -365,6 +401,7 @@ BUILT: dict[str, Callable[[argparse.ArgumentParser], Handler]] = {
     "demo": _add_demo,
     "evaluate": _add_evaluate,
     "merge": _add_merge,
+    "quantize": _add_quantize,
     "train": _add_train,
     "view": _add_view,
 }

@@ -34,14 +34,16 @@ def _positive(*values: object) -> bool:
 
 def test_every_stage_has_latency_or_throughput(report: dict) -> None:
     sf, fps = report["single_frame"], report["throughput_fps"]
-    for stage in ("FaceCapture.process", "cv2.solvePnP (SQPnP, 68 points)",
+    for stage in ("FaceCapture.process", "FaceCapture.process, float32 networks",
+                  "cv2.solvePnP (SQPnP, 68 points)", "reye network, float32",
                   "MediaPipe 478 → 70 points", "eNSRM reye", "eNSRM mouth", "eNSRM head",
                   "reye network", "mouth network", "head network",
                   "3 region graphs (what ships: both eyes in one reye call, mouth, head)",
                   "one fused graph (onnx.compose of the three)"):
         assert _positive(sf[stage]["p50_ms"], sf[stage]["p99_ms"]), stage
         assert sf[stage]["p99_ms"] >= sf[stage]["p50_ms"]
-    for stage in ("FaceCapture.process_batch", "MediaPipe 478 → 70 points",
+    for stage in ("FaceCapture.process_batch", "FaceCapture.process_batch, float32 networks",
+                  "mouth network (one batch, float32)", "MediaPipe 478 → 70 points",
                   "reye network (one batch)", "3 region graphs, one batch each",
                   "one fused graph, one batch", "compositor, face only, no files",
                   "compositor, face only, BVH + CSV + JSONL",
@@ -58,6 +60,7 @@ def test_memory_and_ratios_are_reported(report: dict) -> None:
     assert _positive(*ratios.values())
     assert "3 region graphs / one fused graph, single frame (p50)" in ratios
     assert "FaceCapture single frame / solvePnP (p50)" in ratios
+    assert "FaceCapture single frame, int8 / float32 networks (p50)" in ratios
 
 
 def test_the_fused_graph_gives_the_shipped_outputs(report: dict) -> None:
@@ -76,7 +79,7 @@ def test_fused_graph_matches_separate_sessions() -> None:
     fused = bench._session(bench.fused_graph(), 1)
     outs = fused.run(None, {f"{c}_ensrm": flat[c] for c in bench.SHIPPED_CALLS})
     for call, got in zip(bench.SHIPPED_CALLS, outs, strict=True):
-        m = load_region(call)
+        m = load_region(call, precision="fp32")  # the fused graph is of the float32 ones
         np.testing.assert_allclose(got, m.predict(flat[call]), atol=1e-4)
 
 

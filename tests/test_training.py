@@ -30,13 +30,28 @@ def test_exported_graph_matches_the_torch_model(tiny: tuple[dict, object]) -> No
     x, _ = make_data(task, 256, seed=123)
     with torch.no_grad():
         expected = task.denormalise(model(torch.from_numpy(x)).numpy())
-    onnx = load_region("mouth", out)
+    onnx = load_region("mouth", out, precision="fp32")
     got = onnx.predict(x)
     assert got.shape == (len(x), len(task.channels))
     np.testing.assert_allclose(got, expected, rtol=1e-4, atol=1e-3)
     # Batch of one and empty batch: the dynamic batch dimension.
     np.testing.assert_allclose(onnx.predict(x[:1]), expected[:1], rtol=1e-4, atol=1e-3)
     assert onnx.predict(x[:0]).shape == (0, len(task.channels))
+
+
+def test_training_writes_the_int8_graph_and_scores_it(tiny: tuple[dict, object]) -> None:
+    card, out = tiny
+    assert (out / "mouth.int8.onnx").is_file()
+    entry = json.loads((out / "mouth.json").read_text())["int8"]
+    assert entry == card["int8"]
+    assert entry["bytes"] < entry["float32_bytes"] / 2
+    assert set(entry["r2"]) == set(card["r2"])
+    # the same held-out rows: int8 keeps what float32 learnt
+    assert abs(entry["r2"]["jaw_Xrotation"] - card["r2"]["jaw_Xrotation"]) < 0.02
+    x, _ = make_data(TASKS["mouth"], 128, seed=7)
+    int8, fp32 = load_region("mouth", out), load_region("mouth", out, precision="fp32")
+    assert int8.precision == "int8"
+    assert 0 < np.abs(int8.predict(x) - fp32.predict(x)).mean() < 0.5
 
 
 def test_model_card_has_what_users_and_the_runtime_need(tiny: tuple[dict, object]) -> None:

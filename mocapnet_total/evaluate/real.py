@@ -48,6 +48,7 @@ from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, default_camera, proje
 from mocapnet_total.errors import InputError
 from mocapnet_total.evaluate.synthetic import rotation_angle
 from mocapnet_total.face.capture import FaceBatch, FaceCapture, RefineFor, reproject
+from mocapnet_total.face.ensemble import Precision
 from mocapnet_total.face.fit import (
     CONFIDENCE_THRESHOLD,
     fit_face,
@@ -451,7 +452,7 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
                   *, face_landmarker: str | Path | None = None, frames: int | None = None,
                   smoothing: OneEuroConfig | None = None, models_dir: str | Path | None = None,
                   refine: int = 0, refine_for: RefineFor = "pose",
-                  plots: str | Path | None = None,
+                  precision: Precision = "int8", plots: str | Path | None = None,
                   progress: bool = True) -> dict:
     """The report: ``{"protocol", "sets": {NAME: …}, "overall": …, "goal": …}``.
 
@@ -472,6 +473,7 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
     FaceCapture assumes). ``face_landmarker``: folder of ``<video>.npz`` matrices (default
     the shipped ``samples/face_landmarker``); a sequence is compared where a file with its
     name exists. ``frames``: only the first that many frames of each sequence.
+    ``precision``: the face networks' weights, "int8" or "fp32" (FaceCapture's).
     ``smoothing``: the One Euro config for the jitter comparison (default
     ``OneEuroConfig()``). ``refine`` > 0 adds ``FaceCapture(refine=refine, refine_for=…)`` as the
     method ``"capture_refined"`` (slow: a rig least squares per frame). ``plots``: a
@@ -481,10 +483,11 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
     paths = list(paths) if paths else sample_inputs()
     fl_dir = Path(face_landmarker) if face_landmarker is not None else face_landmarker_folder()
     models = None if models_dir is None else str(models_dir)
-    fc = FaceCapture(models_dir=models)
-    fc_smooth = FaceCapture(models_dir=models, smoothing=smoothing or OneEuroConfig())
-    fc_refined = (FaceCapture(models_dir=models, refine=refine, refine_for=refine_for)
-                  if refine > 0 else None)
+    fc = FaceCapture(models_dir=models, precision=precision)
+    fc_smooth = FaceCapture(models_dir=models, smoothing=smoothing or OneEuroConfig(),
+                            precision=precision)
+    fc_refined = (FaceCapture(models_dir=models, refine=refine, refine_for=refine_for,
+                              precision=precision) if refine > 0 else None)
     methods = (*METHODS, REFINED) if fc_refined is not None else METHODS
     sets: dict = {}
     for path in paths:
@@ -514,6 +517,7 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
             "jitter": f"mean |Δ channel| (degrees) between consecutive frames whose 68 "
                       f"input points move < {STILL_MOTION:.1%} of d_outer on average",
             "smoothing": vars(smoothing or OneEuroConfig()),
+            "precision": precision,
         },
         "methods": list(methods),
         "sets": sets,

@@ -18,6 +18,7 @@ import numpy as np
 from mocapnet_total.camera import CAMERA_FROM_BVH
 from mocapnet_total.face.capture import FaceCapture, RefineFor
 from mocapnet_total.face.channels import BY_NAME
+from mocapnet_total.face.ensemble import Precision
 from mocapnet_total.face.head_pose import neck1_from_head_rotation
 from mocapnet_total.face.rig import load_rig
 from mocapnet_total.face.sampling import REGION_POINTS, SampleConfig, Samples, generate
@@ -83,7 +84,7 @@ def _run(fc: FaceCapture, s: Samples) -> tuple[object, float]:
 def evaluate_synthetic(n: int = 2000, fc: FaceCapture | None = None, refine: int = 0,
                        refine_for: RefineFor = "pose",
                        noise_levels: tuple[float, ...] = NOISE_LEVELS,
-                       plots: str | Path | None = None) -> dict:
+                       plots: str | Path | None = None, precision: Precision = "int8") -> dict:
     """The report: per noise level, errors of FaceCapture and of the PnP baseline.
 
     Per level: means and medians, the same split by |yaw| bin (``by_yaw``), the mean
@@ -92,10 +93,12 @@ def evaluate_synthetic(n: int = 2000, fc: FaceCapture | None = None, refine: int
     error (``per_face``, for the cumulative curves). ``plots``: a folder for the PNGs of
     :func:`mocapnet_total.evaluate.plots.write_synthetic_plots` (listed under "plots").
     """
-    fc = fc or FaceCapture(policy="neutral", refine=refine, refine_for=refine_for)
+    fc = fc or FaceCapture(policy="neutral", refine=refine, refine_for=refine_for,
+                           precision=precision)
     # Frames here are unrelated stills: give each its own camera batch, no holding.
     report: dict = {"n": n, "seed": EVAL_SEED, "yaw": [-60, 60], "pitch": [-30, 30],
-                    "refine": fc.refine, "refine_for": fc.refine_for, "noise_levels": {}}
+                    "refine": fc.refine, "refine_for": fc.refine_for,
+                    "precision": fc.precision, "noise_levels": {}}
     for noise in noise_levels:
         s = generate(n, seed=EVAL_SEED, config=_config(noise))
         r, seconds = _run(fc, s)

@@ -29,7 +29,7 @@ from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, default_camera
 from mocapnet_total.errors import InputError, MocapnetError
 from mocapnet_total.face import channels as ch
 from mocapnet_total.face.descriptor import MAX_MISSING, RegionDescriptor, ensrm
-from mocapnet_total.face.ensemble import RegionModel, load_region
+from mocapnet_total.face.ensemble import Precision, RegionModel, load_region
 from mocapnet_total.face.head_pose import (
     face_centre,
     head_rotation_from_neck1,
@@ -89,8 +89,7 @@ class FaceBatch:
         return {n: self.values[:, i] for i, n in enumerate(self.channel_names)}
 
     def frame(self, i: int) -> FaceResult:
-        return FaceResult({n: float(v) for n, v in zip(self.channel_names, self.values[i],
-                                                        strict=True)},
+        return FaceResult(dict(zip(self.channel_names, self.values[i].tolist(), strict=True)),
                           self.head_rotation[i].copy(), self.head_translation[i].copy(),
                           {k: v[i].copy() for k, v in self.gaze.items()},
                           {k: str(v[i]) for k, v in self.regions.items()})
@@ -115,13 +114,18 @@ class FaceCapture:
     absorbing the person's face shape (a long chin reads as more jaw opening).
     ``threads`` > 1 runs the region models side by side on large batches (one
     onnxruntime thread each); single frames always run on one thread.
+    ``precision="int8"`` (the default) runs the graphs with 8-bit weights, a third of the
+    networks' time on one frame; "fp32" the float32 graphs they were made from (held-out
+    channels differ by ~0.1° on average, see each model card's ``int8`` entry). Either
+    way a frame's result does not depend on the rest of its batch.
     State (held values, filter) carries from call to call; ``reset()`` clears it.
     """
 
     def __init__(self, models_dir: str | None = None, threshold: float = 0.4,
                  max_missing: float = MAX_MISSING, policy: Policy = "hold",
                  eyes_together: bool = False, smoothing: OneEuroConfig | None = None,
-                 threads: int = 1, refine: int = 0, refine_for: RefineFor = "pose") -> None:
+                 threads: int = 1, refine: int = 0, refine_for: RefineFor = "pose",
+                 precision: Precision = "int8") -> None:
         if policy not in ("hold", "neutral"):
             raise InputError(f"policy must be 'hold' or 'neutral', got {policy!r}")
         if not 0.0 <= threshold <= 1.0:
@@ -132,8 +136,9 @@ class FaceCapture:
             raise InputError(f"refine_for must be 'pose' or 'armature', got {refine_for!r}")
         self.refine, self.refine_for = int(refine), refine_for
         # One onnxruntime thread per model; ``threads`` > 1 runs the models side by side.
+        self.precision = precision
         self.models: dict[str, RegionModel] = {
-            name: load_region(name, models_dir, 1) for name in TASKS}
+            name: load_region(name, models_dir, 1, precision) for name in TASKS}
         self._pool = (ThreadPoolExecutor(min(int(threads), len(TASKS)),
                                          thread_name_prefix="facecapture")
                       if int(threads) > 1 else None)
@@ -159,6 +164,7 @@ class FaceCapture:
         self._rig_cols = [self._col[c.name] for c in self.rig.channels]
         self._rigid = np.array(sorted(TASKS["head"].region.inputs))
         self._centre = centre_points()
+        self._mirror_signs = mirror_signs().astype(np.float64)
         self._rigid_model = ((self.rig.points[self._rigid] - self.rig.head_origin)
                              @ CAMERA_FROM_BVH.T / 100.0)
         self._smoothing = None if smoothing is None else OneEuro(smoothing)
@@ -196,7 +202,7 @@ class FaceCapture:
         pts, _ = occlude_far_points(self._validate(points), image_size)
         n = len(pts)
         cam = _camera(camera, image_size)
-        intr = np.broadcast_to(cam.as_array(), (n, 4))
+        intr = np.repeat(cam.as_array()[None], n, axis=0)
         values = np.zeros((n, len(self.channel_names)))
         status = {r: np.full(n, "ok", dtype="<U7") for r in REGION_NAMES}
         descriptors = {}
@@ -206,7 +212,7 @@ class FaceCapture:
         for region in REGION_NAMES:
             d, ok, out = results[region]
             if region == "leye":
-                out *= mirror_signs()
+                out *= self._mirror_signs
             if region == "head" and ok.any():  # relative to the viewing ray → camera
                 ray = viewing_rotation(face_centre(pts[ok], self._centre, self.threshold),
                                        intr[ok])
@@ -303,10 +309,13 @@ class FaceCapture:
         if len(pts) == 0:
             raise InputError("no frames: points is empty")
         conf = pts[..., 2]
-        if not np.isfinite(conf).all() or (conf < 0).any() or (conf > 1 + 1e-6).any():
-            f, p = np.argwhere(~np.isfinite(conf) | (conf < 0) | (conf > 1 + 1e-6))[0]
+        in_range = (conf >= 0) & (conf <= 1 + 1e-6)  # NaN fails both
+        if not in_range.all():
+            f, p = np.argwhere(~in_range)[0]
             raise InputError(f"confidence must lie in [0, 1]: frame {f}, point {p} has "
                              f"{conf[f, p]!r}")
+        if np.isfinite(pts[..., :2].sum()):  # the common case: every coordinate finite
+            return pts
         bad = (conf >= self.threshold) & ~np.isfinite(pts[..., :2]).all(axis=-1)
         if bad.any():
             f, p = np.argwhere(bad)[0]
@@ -381,18 +390,21 @@ class FaceCapture:
         The head region's points (nose, eye corners, upper jaw line) barely move with
         expression, so the rest shape serves and no posing is needed per frame.
         """
-        idx = self._rigid
-        visible = pts[:, idx, 2] >= self.threshold
-        pixels = np.where(visible[..., None], pts[:, idx, :2], 0.0)
-        model = np.broadcast_to(self._rigid_model, (len(pts), len(idx), 3))
+        sub = pts[:, self._rigid]
+        visible = sub[..., 2] >= self.threshold
+        pixels = np.where(visible[..., None], sub[..., :2], 0.0)
         enough = visible.sum(axis=1) >= 4
-        t = np.empty((len(pts), 3))
-        if enough.any():
-            t[enough] = solve_translation(model[enough], pixels[enough], visible[enough],
-                                          rotation[enough], intr[enough])
-        last = DEFAULT_TRANSLATION if self._last_translation is None else self._last_translation
-        for i in np.flatnonzero(~enough):  # no face: keep the previous position
-            t[i] = t[i - 1] if i > 0 else last
+        if enough.all():  # the common case: no row selection
+            t = solve_translation(self._rigid_model, pixels, visible, rotation, intr)
+        else:
+            t = np.empty((len(pts), 3))
+            if enough.any():
+                t[enough] = solve_translation(self._rigid_model, pixels[enough],
+                                              visible[enough], rotation[enough], intr[enough])
+            last = (DEFAULT_TRANSLATION if self._last_translation is None
+                    else self._last_translation)
+            for i in np.flatnonzero(~enough):  # no face: keep the previous position
+                t[i] = t[i - 1] if i > 0 else last
         self._last_translation = t[-1].copy()
         return t
 

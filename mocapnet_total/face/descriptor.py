@@ -37,6 +37,7 @@ never NaN or inf. Coincident points (|ab| = 0) give 0.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -119,13 +120,20 @@ def _as_frames(points: np.ndarray) -> tuple[np.ndarray, bool]:
 
 @dataclass(frozen=True)
 class _Plan:
-    """A region turned into index and weight arrays (built once per region)."""
+    """A region turned into index and weight arrays (built once per region).
+
+    Everything linear in the coordinates is a matrix here, so a block of frames takes a
+    few matrix products over ``(n, 2, ·)`` arrays (x and y together) instead of many
+    small gathers: a single frame is bound by the number of numpy calls, not by data.
+    """
 
     src: np.ndarray          # (M,) real point indices the region reads
-    dep: np.ndarray          # (K, M) float32: entry k depends on source m
-    inputs: np.ndarray       # (M,) bool: source is one of region.inputs
+    dep: np.ndarray          # (M, K) float32: entry k depends on source m
+    inputs: np.ndarray       # (M,) float: 1 where the source is one of region.inputs
+    n_inputs: int
     required: np.ndarray     # (M,) bool: source is one of region.required
-    build: np.ndarray        # (M, K): entries as weighted sums of sources (1, or ½ + ½)
+    build: np.ndarray        # (M, K): entries as weighted sums of sources (1, or ½ + ½),
+                             # less the root (the root becomes the origin)
     shift: np.ndarray        # (2, K): offsets of virtual entries, in scale units
     pair_i: np.ndarray       # (P,) upper-triangle pairs i < j (the matrix is symmetric)
     pair_j: np.ndarray
@@ -134,26 +142,39 @@ class _Plan:
     layout_dual: np.ndarray  # (K·K,) the same over [pairs..., diagonal..., dual pairs...]
     root_m: int
     align_m: tuple[int, int] | None
+    align_vec: np.ndarray    # (M,): target − origin of the alignment vector (zeros: none)
     align_dir: np.ndarray
-    scale_m: np.ndarray      # (S, 2) source positions of the scale segments
+    align_rot: np.ndarray    # (2, 4): unit alignment vector u → its rotation, row-major
+    scale_vec: np.ndarray    # (M, S): b − a of each scale segment
 
 
 _PLANS: dict[Region, _Plan] = {}
+_BY_ID: dict[int, tuple[Region, _Plan]] = {}
 
 
 def _plan(region: Region) -> _Plan:
-    """Index arrays of a region, cached: the region is frozen and hashable."""
-    if region in _PLANS:
-        return _PLANS[region]
+    """Index arrays of a region, cached: the region is frozen and hashable. Looked up by
+    identity first, since hashing a region's entries costs more than a small descriptor."""
+    hit = _BY_ID.get(id(region))
+    if hit is not None and hit[0] is region:
+        return hit[1]
+    plan = _PLANS.get(region)
+    if plan is None:
+        plan = _PLANS[region] = _build_plan(region)
+    _BY_ID[id(region)] = (region, plan)
+    return plan
+
+
+def _build_plan(region: Region) -> _Plan:
     src = np.array(sorted(region.depends_on), dtype=np.intp)
     pos = {int(p): m for m, p in enumerate(src)}
     k_entries = region.size
-    dep = np.zeros((k_entries, src.size), dtype=np.float32)
+    dep = np.zeros((src.size, k_entries), dtype=np.float32)
     build = np.zeros((src.size, k_entries))
     shift = np.zeros((2, k_entries))
     for k, e in enumerate(region.entries):
         for s in region.sources(e):
-            dep[k, pos[s]] = 1.0
+            dep[pos[s], k] = 1.0
         if isinstance(e, Midpoint):
             build[pos[e.a], k] = build[pos[e.b], k] = 0.5
         elif isinstance(e, Offset):
@@ -161,6 +182,7 @@ def _plan(region: Region) -> _Plan:
             shift[:, k] = e.dx, e.dy
         else:
             build[pos[e], k] = 1.0
+    build[pos[region.root]] -= 1.0  # every column sums to 1: subtracting the root is linear
     pi, pj = np.triu_indices(k_entries, 1)
     eye = np.eye(k_entries)
     layout = np.empty((k_entries, k_entries), dtype=np.intp)
@@ -171,10 +193,20 @@ def _plan(region: Region) -> _Plan:
     al = region.alignment
     direction = (np.zeros(2) if al is None else
                  np.asarray(al.direction, dtype=np.float64) / np.hypot(*al.direction))
-    plan = _Plan(
+    align_vec = np.zeros(src.size)
+    if al is not None:
+        align_vec[pos[al.target]] += 1.0
+        align_vec[pos[al.origin]] -= 1.0
+    scale_vec = np.zeros((src.size, len(region.scale)))
+    for q, (a, b) in enumerate(region.scale):
+        scale_vec[pos[b], q] += 1.0
+        scale_vec[pos[a], q] -= 1.0
+    inputs = np.isin(src, sorted(region.inputs))
+    return _Plan(
         src=src,
         dep=dep,
-        inputs=np.isin(src, sorted(region.inputs)),
+        inputs=inputs.astype(float),
+        n_inputs=int(inputs.sum()),
         required=np.isin(src, sorted(region.required)),
         build=build,
         shift=shift,
@@ -185,33 +217,32 @@ def _plan(region: Region) -> _Plan:
         layout_dual=layout_dual.ravel(),
         root_m=pos[region.root],
         align_m=None if al is None else (pos[al.origin], pos[al.target]),
+        align_vec=align_vec,
         align_dir=direction,
-        scale_m=np.array([(pos[a], pos[b]) for a, b in region.scale], dtype=np.intp),
+        align_rot=np.array([[direction[0], -direction[1], direction[1], direction[0]],
+                            [direction[1], direction[0], -direction[0], direction[1]]]),
+        scale_vec=scale_vec,
     )
-    _PLANS[region] = plan
-    return plan
 
 
-def _rotation(x: np.ndarray, y: np.ndarray, vis: np.ndarray, plan: _Plan
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Step 2: per-frame (cos, sin) that turn the alignment vector onto its direction.
+def _rotation(xy: np.ndarray, vis: np.ndarray, plan: _Plan) -> tuple[np.ndarray, np.ndarray]:
+    """Step 2: per-frame rotations (n, 2, 2) that turn the alignment vector onto its
+    direction d, and whether each frame was aligned.
 
-    Frames without both alignment points (or with them coincident) keep the identity and
+    ``xy`` (n, 2, M) source coordinates. With u the unit alignment vector, the rotation
+    [[u·d, −u×d], [u×d, u·d]] is linear in u: one product with a constant (2, 4). Frames
+    without both alignment points (or with them coincident) take u = d, the identity, and
     report ``aligned = False``.
     """
-    n = x.shape[0]
-    cos, sin = np.ones(n), np.zeros(n)
+    n = xy.shape[0]
     if plan.align_m is None:
-        return cos, sin, np.zeros(n, dtype=bool)
+        return np.broadcast_to(np.eye(2), (n, 2, 2)), np.zeros(n, dtype=bool)
     o, t = plan.align_m
-    vx, vy = x[:, t] - x[:, o], y[:, t] - y[:, o]
-    length = np.hypot(vx, vy)
+    v = xy @ plan.align_vec                                  # (n, 2)
+    length = np.hypot(v[:, 0], v[:, 1])
     ok = vis[:, o] & vis[:, t] & (length > 0)
-    ux, uy = vx[ok] / length[ok], vy[ok] / length[ok]
-    dx, dy = plan.align_dir
-    cos[ok] = ux * dx + uy * dy   # u · d
-    sin[ok] = ux * dy - uy * dx   # u × d
-    return cos, sin, ok
+    u = np.where(ok[:, None], v / np.where(ok, length, 1.0)[:, None], plan.align_dir)
+    return (u @ plan.align_rot).reshape(n, 2, 2), ok
 
 
 HORIZONTAL_TOL = 1e-6
@@ -228,13 +259,12 @@ def _orientation(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
     end, dx = dy = 0 gives 0. Works in place on ``dx`` and ``dy`` (float32: the result is
     float32 anyway, and the differences were taken in float64).
     """
-    one = np.ones((), dtype=dx.dtype)
-    dx *= np.copysign(one, dy)
+    t = dx.dtype.type
+    dx *= np.copysign(t(1.0), dy)
     np.abs(dy, out=dy)
     theta = np.arctan2(dx, dy, out=dx)                     # in [−π/2, π/2]
-    horizontal = theta < np.asarray(-np.pi / 2 + HORIZONTAL_TOL, dtype=dx.dtype)
-    np.putmask(theta, horizontal, np.asarray(np.pi / 2, dtype=dx.dtype))
-    theta *= np.asarray(2.0 / np.pi, dtype=dx.dtype)
+    np.putmask(theta, theta < t(-np.pi / 2 + HORIZONTAL_TOL), t(np.pi / 2))
+    theta *= t(2.0 / np.pi)
     return theta
 
 
@@ -242,52 +272,50 @@ def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal,
            variant: Variant = "paper") -> tuple[np.ndarray, ...]:
     """eNSRM of one block of frames ``(n, 70, 3)``."""
     n = p.shape[0]
-    k_entries = plan.dep.shape[0]
-    raw = p[:, plan.src]                                     # (n, M, 3)
-    x, y = raw[..., 0], raw[..., 1]
+    k_entries = plan.dep.shape[1]
+    raw = p[:, plan.src].transpose(0, 2, 1)                  # (n, 3, M): x, y, confidence
+    xy = raw[:, :2]
     # 1. occlusion of real points (confidence < threshold, or coordinates not finite)
-    vis_src = (raw[..., 2] >= threshold) & np.isfinite(x) & np.isfinite(y)
-    x, y = np.where(vis_src, x, 0.0), np.where(vis_src, y, 0.0)
+    vis_src = (raw[:, 2] >= threshold) & np.isfinite(xy).all(axis=1)
+    xy = np.where(vis_src[:, None], xy, 0.0)
     # the region's unit of length: mean length of its scale segments
-    a, b = plan.scale_m[:, 0], plan.scale_m[:, 1]
-    scale = np.hypot(x[:, b] - x[:, a], y[:, b] - y[:, a]).mean(axis=1)   # (n,)
-    # 2. alignment: rotate about the root (which becomes the origin)
-    cos, sin, aligned = _rotation(x, y, vis_src, plan)
-    x = x - x[:, plan.root_m, None]
-    y = y - y[:, plan.root_m, None]
-    x, y = cos[:, None] * x - sin[:, None] * y, sin[:, None] * x + cos[:, None] * y
+    seg = xy @ plan.scale_vec                                # (n, 2, S)
+    scale = np.hypot(seg[:, 0], seg[:, 1]).sum(axis=1) / seg.shape[2]  # (n,)
+    # 2. alignment: rotate about the root (the origin) — done on the entries, which are
+    # linear in the sources, so the rotation touches K points instead of M
+    rot, aligned = _rotation(xy, vis_src, plan)
     # 1b. entries: real points, halfway points, offsets (aligned frame, scale units)
-    px = x @ plan.build + scale[:, None] * plan.shift[0]
-    py = y @ plan.build + scale[:, None] * plan.shift[1]
-    visible = ((~vis_src).astype(np.float32) @ plan.dep.T) == 0  # all sources visible
-    # 3. off-diagonal orientations of the pairs i < j (a = row i, b = column j)
-    pdx = (px @ plan.pairs).astype(np.float32)
-    pdy = (py @ plan.pairs).astype(np.float32)
-    # "dual": the pair turned by 90° (dx, dy) → (dy, −dx), read before _orientation
-    # overwrites its arguments
-    dual = _orientation(pdy.copy(), -pdx) if variant == "dual" else None
-    val = _orientation(pdx, pdy)
+    e = rot @ (xy @ plan.build) + scale[:, None, None] * plan.shift   # (n, 2, K)
+    visible = (~vis_src).astype(np.float32) @ plan.dep == 0  # all sources visible
+    # 3. off-diagonal orientations of the pairs i < j (a = row i, b = column j); "dual"
+    # reads the pair turned by 90°, (dx, dy) → (dy, −dx), in the same call
+    d = (e @ plan.pairs).astype(np.float32)                  # (n, 2, P)
+    if variant == "dual":
+        dx = np.concatenate([d[:, 0], d[:, 1]], axis=1)
+        dy = np.concatenate([d[:, 1], -d[:, 0]], axis=1)
+    else:
+        dx, dy = d[:, 0], d[:, 1]
+    val = _orientation(dx, dy)
     # 5. pairs with an occluded entry → 0
     both = visible[:, plan.pair_i] & visible[:, plan.pair_j]
-    val *= both
-    if dual is not None:
-        dual *= both
+    val *= np.concatenate([both, both], axis=1) if variant == "dual" else both
     # 4. diagonal: distance of each entry from the root (the origin)
     frame_ok = (vis_src[:, plan.required].all(axis=1) & (scale > MIN_SCALE_PX)
                 & (aligned | (plan.align_m is None)))
-    dist = np.hypot(px, py)
+    dist = np.hypot(e[:, 0], e[:, 1])
     if diagonal == "scaled":
         good = frame_ok[:, None] & visible
         dist = np.divide(dist, scale[:, None], out=np.zeros_like(dist), where=good)
         np.minimum(dist, MAX_DIAGONAL, out=dist)
     else:
         dist = np.where(visible & vis_src[:, plan.root_m, None], dist, 0.0)
-    # assemble the symmetric matrix: one gather from [pairs, diagonal]
-    parts = (val, dist.astype(np.float32)) + (() if dual is None else (dual,))
-    full = np.concatenate(parts, axis=1)
-    layout = plan.layout if dual is None else plan.layout_dual
+    # assemble the matrix: one gather from [pairs, diagonal (, dual pairs)]
+    p_count = plan.pair_i.size
+    full = np.concatenate([val[:, :p_count], dist.astype(np.float32), val[:, p_count:]],
+                          axis=1)
+    layout = plan.layout if variant != "dual" else plan.layout_dual
     matrix = np.take(full, layout, axis=1).reshape(n, k_entries, k_entries)
-    missing = (~vis_src[:, plan.inputs]).sum(axis=1) / int(plan.inputs.sum())
+    missing = (plan.n_inputs - vis_src @ plan.inputs) / plan.n_inputs
     return matrix, visible, missing, aligned, frame_ok
 
 
@@ -305,7 +333,7 @@ def ensrm(points: np.ndarray, region: Region, *, threshold: float = OCCLUSION_TH
         raise InputError(f"diagonal must be 'scaled' or 'raw', got {diagonal!r}")
     if variant not in ("paper", "dual"):
         raise InputError(f"variant must be 'paper' or 'dual', got {variant!r}")
-    if not np.isfinite(threshold):
+    if not math.isfinite(threshold):
         raise InputError(f"threshold must be finite, got {threshold!r}")
     p, single = _as_frames(points)
     plan = _plan(region)

@@ -2,8 +2,10 @@
 
 Each ``<region>.onnx`` maps a batch of flattened eNSRM matrices to that region's BVH
 channels in degrees; ``<region>.json`` beside it is the model card (channels, ranges,
-descriptor variant, held-out R², how it was trained). One call per region per batch,
-however many frames.
+descriptor variant, held-out R², how it was trained). ``<region>.int8.onnx`` is the same
+graph with 8-bit weights (:mod:`mocapnet_total.face.quantize`), the default: a third of
+the time on one frame, its held-out scores in the card's ``int8`` entry. One call per
+region per batch, however many frames.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import onnxruntime as ort
@@ -20,6 +23,8 @@ import onnxruntime as ort
 from mocapnet_total.errors import MocapnetError
 
 MODEL_PACKAGE = "mocapnet_total.face.models"
+Precision = Literal["int8", "fp32"]
+PRECISIONS = ("int8", "fp32")
 
 
 @dataclass
@@ -29,6 +34,7 @@ class RegionModel:
     name: str
     card: dict
     session: ort.InferenceSession
+    precision: Precision = "fp32"
 
     @property
     def channels(self) -> tuple[str, ...]:
@@ -49,24 +55,44 @@ def model_dir() -> Path:
     return Path(str(resources.files(MODEL_PACKAGE)))
 
 
-def load_region(name: str, directory: str | Path | None = None,
-                threads: int = 1) -> RegionModel:
-    """Load ``<name>.onnx`` and its card from the package (or ``directory``)."""
+def load_region(name: str, directory: str | Path | None = None, threads: int = 1,
+                precision: Precision = "int8", check: bool = True) -> RegionModel:
+    """Load ``<name>.onnx`` (``precision="fp32"``) or ``<name>.int8.onnx`` and the card
+    from the package (or ``directory``). ``check``: the int8 graph must come from the
+    float32 graph beside it (the card's hash), so a retrained model cannot run with
+    stale int8 weights."""
+    from mocapnet_total.face.quantize import INT8_SUFFIX, file_sha256
+
+    if precision not in PRECISIONS:
+        raise MocapnetError(f"precision must be one of {', '.join(PRECISIONS)}, "
+                            f"got {precision!r}")
     base = Path(directory) if directory is not None else model_dir()
     onnx_path, card_path = base / f"{name}.onnx", base / f"{name}.json"
     if not onnx_path.is_file() or not card_path.is_file():
         raise MocapnetError(f"no model for region '{name}' in {base} (expected {name}.onnx "
                             f"and {name}.json; 'mocapnet-total train --region {name}' "
                             "makes them)")
+    card = json.loads(card_path.read_text())
+    path = onnx_path
+    if precision == "int8":
+        path = base / f"{name}{INT8_SUFFIX}"
+        fix = (f"run 'mocapnet-total quantize --models {base}' or use precision 'fp32' "
+               "(--precision fp32)")
+        if not path.is_file():
+            raise MocapnetError(f"no int8 graph for region '{name}' in {base} (expected "
+                                f"{path.name}): {fix}")
+        if check and card.get("int8", {}).get("source_sha256") != file_sha256(onnx_path):
+            raise MocapnetError(f"{path} was not made from {onnx_path.name} as it is now "
+                                f"(the card's int8 hash differs): {fix}")
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = threads
     opts.inter_op_num_threads = 1
     opts.log_severity_level = 3
-    session = ort.InferenceSession(str(onnx_path), opts, providers=["CPUExecutionProvider"])
-    return RegionModel(name, json.loads(card_path.read_text()), session)
+    session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+    return RegionModel(name, card, session, precision)
 
 
 @lru_cache(maxsize=8)
-def shipped(name: str, threads: int = 1) -> RegionModel:
-    """A shipped region model, loaded once per process and thread count."""
-    return load_region(name, threads=threads)
+def shipped(name: str, threads: int = 1, precision: Precision = "int8") -> RegionModel:
+    """A shipped region model, loaded once per process, thread count and precision."""
+    return load_region(name, threads=threads, precision=precision)

@@ -50,44 +50,50 @@ def viewing_rotation(pixels: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
     The eNSRM ignores where the face is in the image, but under perspective a face off
     the image centre is seen from the side: what the head network can read is the
     rotation relative to its viewing ray. Head rotation in the camera = this · that.
+    The shortest rotation taking z onto the unit ray d is I + [v]× + [v]×²/(1 + d_z)
+    with v = z × d = (−d_y, d_x, 0); d_z > 0 for any pixel, so it is written out.
     """
-    fx, fy, cx, cy = (intrinsics[:, i] for i in range(4))
-    d = np.stack([(pixels[:, 0] - cx) / fx, (pixels[:, 1] - cy) / fy, np.ones(len(pixels))], 1)
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    axis = np.stack([-d[:, 1], d[:, 0], np.zeros(len(d))], 1)  # z × d
-    s = np.linalg.norm(axis, axis=1)
-    c = d[:, 2]
-    k = np.divide(axis, s[:, None], out=np.zeros_like(axis), where=s[:, None] > 1e-12)
-    kx = np.zeros((len(d), 3, 3))
-    kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
-    kx = kx - kx.transpose(0, 2, 1)
-    return np.eye(3) + s[:, None, None] * kx + (1 - c)[:, None, None] * (kx @ kx)
+    fx, fy, cx, cy = intrinsics.T
+    rx, ry = (pixels[:, 0] - cx) / fx, (pixels[:, 1] - cy) / fy
+    norm = np.sqrt(rx * rx + ry * ry + 1.0)
+    dx, dy, dz = rx / norm, ry / norm, 1.0 / norm
+    k = 1.0 / (1.0 + dz)
+    vx, vy = -dy, dx
+    vxy = vx * vy * k
+    return np.stack([1.0 - vy * vy * k, vxy, vy,
+                     vxy, 1.0 - vx * vx * k, -vx,
+                     -vy, vx, 1.0 - (vx * vx + vy * vy) * k], axis=-1).reshape(-1, 3, 3)
 
 
 def solve_translation(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
                       rotation: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
     """Translation (N, 3) in metres that best projects ``model`` onto ``pixels``.
 
-    ``model`` (N, P, 3) head-frame points in metres, ``pixels`` (N, P, 2), ``visible``
-    (N, P) weights (0 drops a point), ``rotation`` (N, 3, 3), ``intrinsics`` (N, 4).
-    With X = R·p + t, u = fx·X_x/X_z + cx is linear in t once multiplied out:
-    fx·t_x − (u − cx)·t_z = (u − cx)·(R p)_z − fx·(R p)_x (and the same for v).
+    ``model`` (N, P, 3) or (P, 3) head-frame points in metres, ``pixels`` (N, P, 2),
+    ``visible`` (N, P) weights (0 drops a point), ``rotation`` (N, 3, 3), ``intrinsics``
+    (N, 4). With X = R·p + t, u = fx·X_x/X_z + cx is linear in t once multiplied out:
+    fx·t_x − (u − cx)·t_z = (u − cx)·(R p)_z − fx·(R p)_x (and the same for v). The
+    3×3 normal equations have a fixed sparsity (t_x and t_y couple only through t_z),
+    so they are solved in closed form from seven weighted sums per frame.
     """
-    rp = np.einsum("nij,npj->npi", rotation, model)
+    if model.ndim == 2:
+        rp = model @ rotation.transpose(0, 2, 1)                     # (N, P, 3)
+    else:
+        rp = np.einsum("nij,npj->npi", rotation, model)
     fx, fy, cx, cy = (intrinsics[:, i, None] for i in range(4))
     du, dv = pixels[..., 0] - cx, pixels[..., 1] - cy
-    w = visible.astype(float)
-    zeros = np.zeros_like(du)
-    # Rows for u and v: A (N, 2P, 3), b (N, 2P)
-    a = np.concatenate([np.stack([np.broadcast_to(fx, du.shape), zeros, -du], -1),
-                        np.stack([zeros, np.broadcast_to(fy, dv.shape), -dv], -1)], axis=1)
-    b = np.concatenate([du * rp[..., 2] - fx * rp[..., 0], dv * rp[..., 2] - fy * rp[..., 1]],
-                       axis=1)
-    ww = np.concatenate([w, w], axis=1)
-    ata = np.einsum("nki,nk,nkj->nij", a, ww, a)
-    atb = np.einsum("nki,nk,nk->ni", a, ww, b)
-    ata += np.eye(3) * 1e-9
-    return np.linalg.solve(ata, atb[..., None])[..., 0]
+    bu = du * rp[..., 2] - fx * rp[..., 0]
+    bv = dv * rp[..., 2] - fy * rp[..., 1]
+    terms = np.stack([np.ones_like(du), du, dv, du * du + dv * dv, bu, bv,
+                      du * bu + dv * bv], axis=-1)                    # (N, P, 7)
+    sums = (np.asarray(visible, dtype=float)[:, None] @ terms)[:, 0]  # (N, 7)
+    w, su, sv, suu, sbu, sbv, sbd = sums.T
+    w = np.maximum(w, 1e-12)
+    # rows 1–2: fx²W t_x − fx Su t_z = fx Bu (and y); row 3 then gives t_z
+    spread = suu - (su * su + sv * sv) / w
+    tz = (-sbd + (su * sbu + sv * sbv) / w) / np.where(np.abs(spread) > 1e-12, spread, 1e-12)
+    fx, fy = fx[:, 0], fy[:, 0]
+    return np.stack([(sbu + su * tz) / (fx * w), (sbv + sv * tz) / (fy * w), tz], axis=-1)
 
 
 @lru_cache(maxsize=1)

@@ -161,16 +161,50 @@ def _apply(r: np.ndarray, v: np.ndarray) -> np.ndarray:
     return r[:, 0] * v[0] + r[:, 1] * v[1] + r[:, 2] * v[2]
 
 
+_EYE_TABLES: dict[int, tuple[Rig, tuple[tuple[str, np.ndarray, np.ndarray], ...]]] = {}
+
+
+def _eye_table(rig: Rig) -> tuple[tuple[str, np.ndarray, np.ndarray], ...]:
+    """Per rotation axis, in the armature's order: the channel column of each eye
+    (right, left) and whether the eye has it. Cached per rig object."""
+    hit = _EYE_TABLES.get(id(rig))
+    if hit is not None and hit[0] is rig:
+        return hit[1]
+    table = []
+    for axis in ROTATION_ORDER:
+        cols, has = [], []
+        for j in rig.eye_centres:
+            c = [k for k, spec in enumerate(rig.channels)
+                 if spec.is_rotation and spec.kind[0] == axis and int(rig.channel_joint[k]) == j]
+            cols.append(c[0] if c else 0)
+            has.append(bool(c))
+        table.append((axis, np.array(cols), np.array(has)))
+    _EYE_TABLES[id(rig)] = (rig, tuple(table))
+    return tuple(table)
+
+
 def eye_directions(rig: Rig, values: np.ndarray) -> np.ndarray:
-    """Gaze directions (N, 2, 3) in head-local axes, [right, left]: eyes' rotated +z."""
+    """Gaze directions (N, 2, 3) in head-local axes, [right, left]: eyes' rotated +z.
+
+    Eye bones hang under unrotated sockets, so their local rotation is their world one;
+    only its third column is needed, so +z is turned by each axis in reverse order
+    (R_Z · R_X · R_Y · z) rather than composing matrices.
+    """
     values = np.atleast_2d(np.asarray(values, dtype=float))
-    rot = local_rotations(rig, values, set(rig.eye_centres))
-    out = np.zeros((values.shape[0], 2, 3))
-    for k, j in enumerate(rig.eye_centres):
-        r = rot.get(j)
-        out[:, k] = [0.0, 0.0, 1.0] if r is None else r[:, :, 2]
-        # Eye bones hang under unrotated sockets, so their local rotation is their world one.
-    return out
+    n = values.shape[0]
+    x, y, z = np.zeros((n, 2)), np.zeros((n, 2)), np.ones((n, 2))
+    for axis, cols, has in reversed(_eye_table(rig)):
+        if not has.any():
+            continue
+        rad = np.deg2rad(values[:, cols] * has)
+        c, s = np.cos(rad), np.sin(rad)
+        if axis == "X":
+            y, z = c * y - s * z, s * y + c * z
+        elif axis == "Y":
+            z, x = c * z - s * x, s * z + c * x
+        else:
+            x, y = c * x - s * y, s * x + c * y
+    return np.stack([x, y, z], axis=-1)
 
 
 def to_camera(points_local: np.ndarray, head_rotation: np.ndarray,

@@ -153,7 +153,8 @@ def held_out_scores(task: Task, predict, seed: int, n: int,
 
 def train(task_name: str, config: TrainConfig, out_dir: Path | None = None,
           progress: bool = True) -> dict:
-    """Train one region's encoder, export ``<region>.onnx`` + ``<region>.json``; the card."""
+    """Train one region's encoder, export ``<region>.onnx``, its int8 copy
+    ``<region>.int8.onnx`` and ``<region>.json``; the card."""
     task = TASKS[task_name]
     torch.manual_seed(config.seed)
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
@@ -246,8 +247,11 @@ def train(task_name: str, config: TrainConfig, out_dir: Path | None = None,
                              if getattr(config, k) != getattr(TrainConfig(), k)),
     }
     if out_dir is not None:
+        from mocapnet_total.face.quantize import write_int8
+
         export(model, task, Path(out_dir) / f"{task_name}.onnx")
         (Path(out_dir) / f"{task_name}.json").write_text(json.dumps(card, indent=1) + "\n")
+        card["int8"] = write_int8(out_dir, task_name)  # the runtime's default graph
     card["model"] = model
     return card
 
