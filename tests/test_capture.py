@@ -49,6 +49,26 @@ def test_forward_kinematics_of_the_channels_gives_head_pose_and_gaze(
         np.testing.assert_allclose(forward @ CAMERA_FROM_BVH.T, batch.gaze[side], atol=1e-9)
 
 
+def test_threads_and_batch_size_do_not_change_a_frame() -> None:
+    """Large batches run the models in threads, each with its own eNSRM pass; small ones
+    take one pass for every region. Either way, and one frame at a time, the same bits."""
+    from mocapnet_total.face import capture
+
+    pts = generate(capture._PARALLEL_MIN_FRAMES + 44, seed=8).points.astype(float)
+    pts[::3, 36:42, 2] = 0.0  # an eye that cannot run on some frames
+    threaded = FaceCapture(threads=2, policy="neutral").process_batch(pts, SIZE)
+    single = FaceCapture(policy="neutral")
+    np.testing.assert_array_equal(single.process_batch(pts, SIZE).values, threaded.values)
+    for i in (0, 3, 150, len(pts) - 1):
+        np.testing.assert_array_equal(single.process(pts[i], SIZE).head_rotation,
+                                      threaded.head_rotation[i])
+        np.testing.assert_array_equal(single.process_batch(pts[i:i + 1], SIZE).values[0],
+                                      threaded.values[i])
+    for r in threaded.descriptors:
+        np.testing.assert_array_equal(single.process_batch(pts[:5], SIZE).descriptors[r],
+                                      threaded.descriptors[r][:5])
+
+
 def test_frontal_face_looking_at_the_camera(fc: FaceCapture) -> None:
     cfg = SampleConfig(yaw=(0, 0), pitch=(0, 0), roll=(0, 0), identity_range=0.0,
                        channel_scale=0.0, noise=(0, 0), point_dropout=0.0,

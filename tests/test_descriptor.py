@@ -446,6 +446,35 @@ def test_batch_equals_per_frame(faces, region):
         assert bool(one.usable) == bool(batch.usable[f])
 
 
+@pytest.mark.parametrize("variant", ["paper", "dual"])
+@pytest.mark.parametrize("diagonal", ["scaled", "raw"])
+def test_regions_side_by_side_give_each_region_exactly(faces, variant, diagonal, monkeypatch):
+    """One pass over several regions (FaceCapture's single-frame path) is, bit for bit,
+    each region alone, the mirrored part the region on the mirrored points; in blocks too."""
+    occ = faces[:90].copy()
+    occ[::4, 40:44, 2] = 0.0
+    occ[1::7, 48:60, 2] = 0.1
+    occ[2::9, lm.LEFT_PUPIL, 0] = np.nan
+    parts = [(HEAD, False), (REYE, False), (REYE, True), (MOUTH, False)]
+    kw = {"variant": variant, "diagonal": diagonal}
+    alone = [D.ensrm(occ, HEAD, **kw), D.ensrm(occ, REYE, **kw),
+             D.ensrm(lm.mirror_points(occ, 0.0), REYE, **kw), D.ensrm(occ, MOUTH, **kw)]
+    # in the given order and reversed: what stands beside a region does not matter
+    for together in (D.ensrm_parts(occ, parts, **kw), D.ensrm_parts(occ, parts[::-1], **kw)[::-1]):
+        for got, want in zip(together, alone, strict=True):
+            assert got.region is want.region
+            for field in ("matrix", "visible", "missing_fraction", "aligned", "frame_ok"):
+                np.testing.assert_array_equal(getattr(got, field), getattr(want, field),
+                                              err_msg=field)
+    monkeypatch.setattr(D, "_CHUNK", 13)
+    for got, want in zip(D.ensrm_parts(occ, parts, **kw), alone, strict=True):
+        np.testing.assert_array_equal(got.matrix, want.matrix)
+        np.testing.assert_array_equal(got.frame_ok, want.frame_ok)
+    single = D.ensrm_parts(occ[5], parts, **kw)
+    assert single[2].matrix.shape == (REYE.size, REYE.size)
+    np.testing.assert_array_equal(single[2].matrix, alone[2].matrix[5])
+
+
 def test_blocks_join_seamlessly(faces, monkeypatch):
     whole = D.ensrm(faces, REYE).matrix
     monkeypatch.setattr(D, "_CHUNK", 7)

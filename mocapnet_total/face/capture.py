@@ -28,7 +28,7 @@ import numpy as np
 from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, default_camera
 from mocapnet_total.errors import InputError, MocapnetError
 from mocapnet_total.face import channels as ch
-from mocapnet_total.face.descriptor import MAX_MISSING, RegionDescriptor, ensrm
+from mocapnet_total.face.descriptor import MAX_MISSING, RegionDescriptor, ensrm_parts
 from mocapnet_total.face.ensemble import Precision, RegionModel, load_region
 from mocapnet_total.face.head_pose import (
     face_centre,
@@ -46,7 +46,7 @@ from mocapnet_total.face.tasks import (
     left_eye_channels,
     mirror_signs,
 )
-from mocapnet_total.landmarks import N_FACE, mirror_points, occlude_far_points
+from mocapnet_total.landmarks import N_FACE, occlude_far_points
 from mocapnet_total.smoothing import OneEuro, OneEuroConfig
 
 REGION_NAMES = ("head", "reye", "leye", "mouth")
@@ -55,6 +55,8 @@ RefineFor = Literal["pose", "armature"]
 _PARALLEL_MIN_FRAMES = 256  # below this, threads cost more than they save
 DEFAULT_TRANSLATION = np.array([0.0, 0.0, 0.6])  # metres: where a never-seen head is put
 _GAZE = {"eye.r_Xrotation", "eye.r_Yrotation", "eye.l_Xrotation", "eye.l_Yrotation"}
+_MODEL_REGIONS = {"head": ("head",), "reye": ("reye", "leye"), "mouth": ("mouth",)}
+"""The regions each model reads: the right-eye model reads both eyes."""
 
 
 @dataclass
@@ -249,36 +251,39 @@ class FaceCapture:
                          {"right": gaze[:, 0], "left": gaze[:, 1]}, status, descriptors)
 
     # ----------------------------------------------------------------------------------
-    def _run_model(self, model_name: str, pts: np.ndarray
+    def _descriptors(self, pts: np.ndarray, model_names: Sequence[str]
+                     ) -> dict[str, RegionDescriptor]:
+        """The regions of these models in one eNSRM pass (one per descriptor variant,
+        should the models differ); the left eye is the right-eye region read on the
+        mirrored face (it runs through the right-eye model)."""
+        out: dict[str, RegionDescriptor] = {}
+        for variant in dict.fromkeys(self.models[m].variant for m in model_names):
+            names = [r for m in model_names if self.models[m].variant == variant
+                     for r in _MODEL_REGIONS[m]]
+            parts = [(TASKS["reye"].region, True) if r == "leye" else (TASKS[r].region, False)
+                     for r in names]
+            out.update(zip(names, ensrm_parts(pts, parts, threshold=self.threshold,
+                                              variant=variant), strict=True))
+        return out
+
+    def _run_model(self, model_name: str, desc: dict[str, RegionDescriptor]
                    ) -> dict[str, tuple[RegionDescriptor, np.ndarray, np.ndarray]]:
         """One model's regions: descriptor, usable frames and (N, C) degrees (zeros where
-        it did not run), with one network call. Both eyes go through the right-eye model
-        in one pass: frames are independent in :func:`ensrm`, so stacking the mirrored
-        face under the real one gives exactly the two eyes' separate descriptors."""
-        n = len(pts)
+        it did not run), with one network call (both eyes stacked in one)."""
         model = self.models[model_name]
-        region = TASKS[model_name].region
-        if model_name == "reye":
-            both = ensrm(np.concatenate([pts, mirror_points(pts, 0.0)]), region,
-                         threshold=self.threshold, variant=model.variant)
-            desc = {name: RegionDescriptor(both.region, both.matrix[rows], both.visible[rows],
-                                           both.missing_fraction[rows], both.aligned[rows],
-                                           both.frame_ok[rows])
-                    for name, rows in (("reye", slice(0, n)), ("leye", slice(n, 2 * n)))}
-        else:
-            desc = {model_name: ensrm(pts, region, threshold=self.threshold,
-                                      variant=model.variant)}
+        own = {r: desc[r] for r in _MODEL_REGIONS[model_name]}
         usable = {r: (d.missing_fraction <= self.max_missing) & d.frame_ok
-                  for r, d in desc.items()}
+                  for r, d in own.items()}
+        n = len(next(iter(own.values())).matrix)
         if all(m.all() for m in usable.values()):  # the common case: no row selection
-            pred = model.predict(np.concatenate([d.flat() for d in desc.values()])
-                                 if len(desc) > 1 else desc[model_name].flat())
+            flats = [d.flat() for d in own.values()]
+            pred = model.predict(flats[0] if len(flats) == 1 else np.concatenate(flats))
             pred = pred.astype(np.float64)
             return {r: (d, usable[r], pred[k * n:(k + 1) * n])
-                    for k, (r, d) in enumerate(desc.items())}
-        pred = model.predict(np.concatenate([d.flat()[usable[r]] for r, d in desc.items()]))
+                    for k, (r, d) in enumerate(own.items())}
+        pred = model.predict(np.concatenate([d.flat()[usable[r]] for r, d in own.items()]))
         out, start = {}, 0
-        for r, d in desc.items():
+        for r, d in own.items():
             o = np.zeros((n, len(model.channels)))
             k = int(usable[r].sum())
             o[usable[r]] = pred[start:start + k]
@@ -288,13 +293,17 @@ class FaceCapture:
 
     def _run_models(self, pts: np.ndarray
                     ) -> dict[str, tuple[RegionDescriptor, np.ndarray, np.ndarray]]:
-        """All regions; on a large batch the three models run side by side in threads
-        (numpy and onnxruntime release the GIL), so two cores share the work."""
+        """All regions. A small batch takes one eNSRM pass for every region, then the
+        three network calls; on a large batch the three models run side by side in
+        threads, each with its own regions' pass (numpy and onnxruntime release the GIL),
+        so two cores share the work. The descriptors are the same bits either way."""
         names = ("head", "reye", "mouth")
         if self._pool is None or len(pts) < _PARALLEL_MIN_FRAMES:
-            parts = [self._run_model(name, pts) for name in names]
+            desc = self._descriptors(pts, names)
+            parts = [self._run_model(name, desc) for name in names]
         else:
-            parts = list(self._pool.map(lambda name: self._run_model(name, pts), names))
+            parts = list(self._pool.map(
+                lambda name: self._run_model(name, self._descriptors(pts, (name,))), names))
         return {r: v for part in parts for r, v in part.items()}
 
     def _validate(self, points: np.ndarray) -> np.ndarray:

@@ -38,6 +38,7 @@ never NaN or inf. Coincident points (|ab| = 0) give 0.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -118,131 +119,154 @@ def _as_frames(points: np.ndarray) -> tuple[np.ndarray, bool]:
     return p, single
 
 
+Part = tuple[Region, bool]
+"""A region and whether it is read on the mirrored face (the left eye through the right
+eye's region)."""
+
+
 @dataclass(frozen=True)
 class _Plan:
-    """A region turned into index and weight arrays (built once per region).
+    """Regions turned into index and weight arrays (built once per set of regions).
 
     Everything linear in the coordinates is a matrix here, so a block of frames takes a
     few matrix products over ``(n, 2, ·)`` arrays (x and y together) instead of many
     small gathers: a single frame is bound by the number of numpy calls, not by data.
+    Several regions stand side by side (block-diagonal matrices, R parts, K entries in
+    all), so one pass computes them all. Every matrix has at most two non-zeros per
+    column, so the products are exact sums whatever else stands beside a region: a
+    region's descriptor is the same bits alone or with others.
     """
 
-    src: np.ndarray          # (M,) real point indices the region reads
+    src: np.ndarray          # (M,) point indices the parts read (mirrored: MIRROR[·])
+    flip: np.ndarray | None  # (2, M): −1 on x of mirrored parts' sources (None: none)
     dep: np.ndarray          # (M, K) float32: entry k depends on source m
-    inputs: np.ndarray       # (M,) float: 1 where the source is one of region.inputs
-    n_inputs: int
-    required: np.ndarray     # (M,) bool: source is one of region.required
+    inputs: np.ndarray       # (M, R): 1 where the source is one of its region's inputs
+    n_inputs: np.ndarray     # (R,)
+    required: np.ndarray     # (M, R) float32: 1 where the source is required
     build: np.ndarray        # (M, K): entries as weighted sums of sources (1, or ½ + ½),
-                             # less the root (the root becomes the origin)
+                             # less the root (each part's root becomes its origin)
     shift: np.ndarray        # (2, K): offsets of virtual entries, in scale units
-    pair_i: np.ndarray       # (P,) upper-triangle pairs i < j (the matrix is symmetric)
+    part_of: np.ndarray      # (K,) which part each entry belongs to
+    pair_i: np.ndarray       # (P,) upper-triangle pairs i < j within each part
     pair_j: np.ndarray
     pairs: np.ndarray        # (K, P): column q gives p_j − p_i for pair q (b − a, a=i, b=j)
-    layout: np.ndarray       # (K·K,) where entry (i, j) comes from in [pairs..., diagonal...]
-    layout_dual: np.ndarray  # (K·K,) the same over [pairs..., diagonal..., dual pairs...]
-    root_m: int
-    align_m: tuple[int, int] | None
-    align_vec: np.ndarray    # (M,): target − origin of the alignment vector (zeros: none)
-    align_dir: np.ndarray
-    align_rot: np.ndarray    # (2, 4): unit alignment vector u → its rotation, row-major
+    layout: np.ndarray       # (ΣK_r²,) where entry (i, j) comes from in [pairs, diagonal]
+    layout_dual: np.ndarray  # (ΣK_r²,) the same over [pairs, diagonal, dual pairs]
+    sizes: tuple[int, ...]   # K_r per part
+    root_m: np.ndarray       # (K,) source index of each entry's part's root
+    align_o: np.ndarray      # (R,) source index of the alignment origin (0: none)
+    align_t: np.ndarray      # (R,) and target
+    has_align: np.ndarray    # (R,) bool
+    align_vec: np.ndarray    # (M, R): target − origin of each part's alignment vector
+    align_dir: np.ndarray    # (2, R): where it must point (unit; x axis where none)
     scale_vec: np.ndarray    # (M, S): b − a of each scale segment
+    scale_mean: np.ndarray   # (S, R): 1/S_r on part r's segments
 
 
-_PLANS: dict[Region, _Plan] = {}
-_BY_ID: dict[int, tuple[Region, _Plan]] = {}
+_PLANS: dict[tuple[Part, ...], _Plan] = {}
+_BY_ID: dict[tuple[tuple[int, bool], ...], tuple[tuple[Part, ...], _Plan]] = {}
 
 
-def _plan(region: Region) -> _Plan:
-    """Index arrays of a region, cached: the region is frozen and hashable. Looked up by
+def _plan(parts: tuple[Part, ...]) -> _Plan:
+    """Index arrays of some regions, cached: regions are frozen and hashable. Looked up by
     identity first, since hashing a region's entries costs more than a small descriptor."""
-    hit = _BY_ID.get(id(region))
-    if hit is not None and hit[0] is region:
+    key = tuple((id(r), m) for r, m in parts)
+    hit = _BY_ID.get(key)
+    if hit is not None and all(a is b for (a, _), (b, _) in zip(hit[0], parts, strict=True)):
         return hit[1]
-    plan = _PLANS.get(region)
+    plan = _PLANS.get(parts)
     if plan is None:
-        plan = _PLANS[region] = _build_plan(region)
-    _BY_ID[id(region)] = (region, plan)
+        plan = _PLANS[parts] = _build_plan(parts)
+    _BY_ID[key] = (parts, plan)
     return plan
 
 
-def _build_plan(region: Region) -> _Plan:
-    src = np.array(sorted(region.depends_on), dtype=np.intp)
-    pos = {int(p): m for m, p in enumerate(src)}
-    k_entries = region.size
-    dep = np.zeros((src.size, k_entries), dtype=np.float32)
-    build = np.zeros((src.size, k_entries))
-    shift = np.zeros((2, k_entries))
-    for k, e in enumerate(region.entries):
-        for s in region.sources(e):
-            dep[pos[s], k] = 1.0
-        if isinstance(e, Midpoint):
-            build[pos[e.a], k] = build[pos[e.b], k] = 0.5
-        elif isinstance(e, Offset):
-            build[pos[e.base], k] = 1.0
-            shift[:, k] = e.dx, e.dy
-        else:
-            build[pos[e], k] = 1.0
-    build[pos[region.root]] -= 1.0  # every column sums to 1: subtracting the root is linear
-    pi, pj = np.triu_indices(k_entries, 1)
-    eye = np.eye(k_entries)
-    layout = np.empty((k_entries, k_entries), dtype=np.intp)
-    layout[pi, pj] = layout[pj, pi] = np.arange(pi.size)
-    layout[np.diag_indices(k_entries)] = pi.size + np.arange(k_entries)
-    layout_dual = layout.copy()
-    layout_dual[pj, pi] = pi.size + k_entries + np.arange(pi.size)
-    al = region.alignment
-    direction = (np.zeros(2) if al is None else
-                 np.asarray(al.direction, dtype=np.float64) / np.hypot(*al.direction))
-    align_vec = np.zeros(src.size)
-    if al is not None:
-        align_vec[pos[al.target]] += 1.0
-        align_vec[pos[al.origin]] -= 1.0
-    scale_vec = np.zeros((src.size, len(region.scale)))
-    for q, (a, b) in enumerate(region.scale):
-        scale_vec[pos[b], q] += 1.0
-        scale_vec[pos[a], q] -= 1.0
-    inputs = np.isin(src, sorted(region.inputs))
+def _build_plan(parts: tuple[Part, ...]) -> _Plan:
+    n_parts = len(parts)
+    src: list[int] = []
+    flip: list[float] = []
+    pos: list[dict[int, int]] = []
+    for region, mirrored in parts:
+        own = sorted(region.depends_on)
+        pos.append({p: len(src) + m for m, p in enumerate(own)})
+        src += [int(lm.MIRROR[p]) if mirrored else p for p in own]
+        flip += [-1.0 if mirrored else 1.0] * len(own)
+    n_src = len(src)
+    sizes = tuple(region.size for region, _ in parts)
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    k_all = int(starts[-1])
+    dep = np.zeros((n_src, k_all), dtype=np.float32)
+    build = np.zeros((n_src, k_all))
+    shift = np.zeros((2, k_all))
+    part_of = np.repeat(np.arange(n_parts), sizes)
+    inputs = np.zeros((n_src, n_parts))
+    required = np.zeros((n_src, n_parts), dtype=np.float32)
+    root_m = np.zeros(k_all, dtype=np.intp)
+    align_o = np.zeros(n_parts, dtype=np.intp)
+    align_t = np.zeros(n_parts, dtype=np.intp)
+    has_align = np.zeros(n_parts, dtype=bool)
+    align_vec = np.zeros((n_src, n_parts))
+    align_dir = np.zeros((2, n_parts))
+    align_dir[0] = 1.0
+    segments = [(r, a, b) for r, (region, _) in enumerate(parts) for a, b in region.scale]
+    scale_vec = np.zeros((n_src, len(segments)))
+    scale_mean = np.zeros((len(segments), n_parts))
+    pi_all, pj_all, lay, lay_dual = [], [], [], []
+    n_pairs = sum(k * (k - 1) // 2 for k in sizes)
+    pair_base = 0
+    for r, (region, _) in enumerate(parts):
+        at, k0, k_r = pos[r], int(starts[r]), sizes[r]
+        for k, e in enumerate(region.entries, start=k0):
+            for s in region.sources(e):
+                dep[at[s], k] = 1.0
+            if isinstance(e, Midpoint):
+                build[at[e.a], k] = build[at[e.b], k] = 0.5
+            elif isinstance(e, Offset):
+                build[at[e.base], k] = 1.0
+                shift[:, k] = e.dx, e.dy
+            else:
+                build[at[e], k] = 1.0
+        build[at[region.root], k0:k0 + k_r] -= 1.0  # columns sum to 1: the root is linear
+        root_m[k0:k0 + k_r] = at[region.root]
+        for p in region.inputs:
+            inputs[at[p], r] = 1.0
+        for p in region.required:
+            required[at[p], r] = 1.0
+        al = region.alignment
+        if al is not None:
+            has_align[r] = True
+            align_o[r], align_t[r] = at[al.origin], at[al.target]
+            align_vec[at[al.target], r] += 1.0
+            align_vec[at[al.origin], r] -= 1.0
+            align_dir[:, r] = np.asarray(al.direction, dtype=np.float64) / np.hypot(
+                *al.direction)
+        pi, pj = np.triu_indices(k_r, 1)
+        layout = np.empty((k_r, k_r), dtype=np.intp)
+        layout[pi, pj] = layout[pj, pi] = pair_base + np.arange(pi.size)
+        layout[np.diag_indices(k_r)] = n_pairs + k0 + np.arange(k_r)
+        dual = layout.copy()
+        dual[pj, pi] = n_pairs + k_all + pair_base + np.arange(pi.size)
+        pi_all.append(pi + k0)
+        pj_all.append(pj + k0)
+        lay.append(layout.ravel())
+        lay_dual.append(dual.ravel())
+        pair_base += pi.size
+    for q, (r, a, b) in enumerate(segments):
+        scale_vec[pos[r][b], q] += 1.0
+        scale_vec[pos[r][a], q] -= 1.0
+        scale_mean[q, r] = 1.0 / len(parts[r][0].scale)
+    pi, pj = np.concatenate(pi_all), np.concatenate(pj_all)
+    eye = np.eye(k_all)
+    flips = np.asarray(flip)
     return _Plan(
-        src=src,
-        dep=dep,
-        inputs=inputs.astype(float),
-        n_inputs=int(inputs.sum()),
-        required=np.isin(src, sorted(region.required)),
-        build=build,
-        shift=shift,
-        pair_i=pi,
-        pair_j=pj,
-        pairs=eye[:, pj] - eye[:, pi],
-        layout=layout.ravel(),
-        layout_dual=layout_dual.ravel(),
-        root_m=pos[region.root],
-        align_m=None if al is None else (pos[al.origin], pos[al.target]),
-        align_vec=align_vec,
-        align_dir=direction,
-        align_rot=np.array([[direction[0], -direction[1], direction[1], direction[0]],
-                            [direction[1], direction[0], -direction[0], direction[1]]]),
-        scale_vec=scale_vec,
-    )
-
-
-def _rotation(xy: np.ndarray, vis: np.ndarray, plan: _Plan) -> tuple[np.ndarray, np.ndarray]:
-    """Step 2: per-frame rotations (n, 2, 2) that turn the alignment vector onto its
-    direction d, and whether each frame was aligned.
-
-    ``xy`` (n, 2, M) source coordinates. With u the unit alignment vector, the rotation
-    [[u·d, −u×d], [u×d, u·d]] is linear in u: one product with a constant (2, 4). Frames
-    without both alignment points (or with them coincident) take u = d, the identity, and
-    report ``aligned = False``.
-    """
-    n = xy.shape[0]
-    if plan.align_m is None:
-        return np.broadcast_to(np.eye(2), (n, 2, 2)), np.zeros(n, dtype=bool)
-    o, t = plan.align_m
-    v = xy @ plan.align_vec                                  # (n, 2)
-    length = np.hypot(v[:, 0], v[:, 1])
-    ok = vis[:, o] & vis[:, t] & (length > 0)
-    u = np.where(ok[:, None], v / np.where(ok, length, 1.0)[:, None], plan.align_dir)
-    return (u @ plan.align_rot).reshape(n, 2, 2), ok
+        src=np.asarray(src, dtype=np.intp),
+        flip=None if (flips > 0).all() else np.stack([flips, np.ones(n_src)]),
+        dep=dep, inputs=inputs, n_inputs=inputs.sum(axis=0), required=required,
+        build=build, shift=shift, part_of=part_of, pair_i=pi, pair_j=pj,
+        pairs=eye[:, pj] - eye[:, pi], layout=np.concatenate(lay),
+        layout_dual=np.concatenate(lay_dual), sizes=sizes, root_m=root_m,
+        align_o=align_o, align_t=align_t, has_align=has_align, align_vec=align_vec,
+        align_dir=align_dir, scale_vec=scale_vec, scale_mean=scale_mean)
 
 
 HORIZONTAL_TOL = 1e-6
@@ -269,54 +293,71 @@ def _orientation(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
 
 
 def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal,
-           variant: Variant = "paper") -> tuple[np.ndarray, ...]:
-    """eNSRM of one block of frames ``(n, 70, 3)``."""
+           variant: Variant = "paper") -> tuple[list[np.ndarray], np.ndarray, ...]:
+    """eNSRM of one block of frames ``(n, 70, 3)``, every part of ``plan`` at once:
+    the matrices (one (n, K_r, K_r) per part), then visible (n, K) and missing, aligned,
+    frame_ok (n, R)."""
     n = p.shape[0]
-    k_entries = plan.dep.shape[1]
     raw = p[:, plan.src].transpose(0, 2, 1)                  # (n, 3, M): x, y, confidence
-    xy = raw[:, :2]
+    xy = raw[:, :2] if plan.flip is None else raw[:, :2] * plan.flip
     # 1. occlusion of real points (confidence < threshold, or coordinates not finite)
     vis_src = (raw[:, 2] >= threshold) & np.isfinite(xy).all(axis=1)
     xy = np.where(vis_src[:, None], xy, 0.0)
-    # the region's unit of length: mean length of its scale segments
+    # each part's unit of length: mean length of its scale segments
     seg = xy @ plan.scale_vec                                # (n, 2, S)
-    scale = np.hypot(seg[:, 0], seg[:, 1]).sum(axis=1) / seg.shape[2]  # (n,)
-    # 2. alignment: rotate about the root (the origin) — done on the entries, which are
-    # linear in the sources, so the rotation touches K points instead of M
-    rot, aligned = _rotation(xy, vis_src, plan)
-    # 1b. entries: real points, halfway points, offsets (aligned frame, scale units)
-    e = rot @ (xy @ plan.build) + scale[:, None, None] * plan.shift   # (n, 2, K)
+    scale = np.hypot(seg[:, 0], seg[:, 1]) @ plan.scale_mean  # (n, R)
+    # 2. alignment: the rotation (cos, sin) turning each part's alignment vector u onto
+    # its direction d (u = d, the identity, where it cannot be had)
+    v = xy @ plan.align_vec                                  # (n, 2, R)
+    length = np.hypot(v[:, 0], v[:, 1])
+    aligned = vis_src[:, plan.align_o] & vis_src[:, plan.align_t] & (length > 0) \
+        & plan.has_align
+    u = np.where(aligned[:, None], v / np.where(aligned, length, 1.0)[:, None],
+                 plan.align_dir)
+    dx, dy = plan.align_dir
+    per_entry = np.stack([u[:, 0] * dx + u[:, 1] * dy,       # cos = u · d
+                          u[:, 0] * dy - u[:, 1] * dx,       # sin = u × d
+                          scale], axis=1)[:, :, plan.part_of]  # (n, 3, K)
+    cos, sin, scale_k = per_entry[:, 0], per_entry[:, 1], per_entry[:, 2]
+    # 1b. entries (real, halfway, offset points) about the root, rotated, then offsets
+    # in scale units
+    e = xy @ plan.build                                      # (n, 2, K)
+    ex = cos * e[:, 0] - sin * e[:, 1] + scale_k * plan.shift[0]
+    ey = sin * e[:, 0] + cos * e[:, 1] + scale_k * plan.shift[1]
     visible = (~vis_src).astype(np.float32) @ plan.dep == 0  # all sources visible
     # 3. off-diagonal orientations of the pairs i < j (a = row i, b = column j); "dual"
     # reads the pair turned by 90°, (dx, dy) → (dy, −dx), in the same call
-    d = (e @ plan.pairs).astype(np.float32)                  # (n, 2, P)
+    pdx = (ex @ plan.pairs).astype(np.float32)
+    pdy = (ey @ plan.pairs).astype(np.float32)
     if variant == "dual":
-        dx = np.concatenate([d[:, 0], d[:, 1]], axis=1)
-        dy = np.concatenate([d[:, 1], -d[:, 0]], axis=1)
+        val = _orientation(np.concatenate([pdx, pdy], axis=1),
+                           np.concatenate([pdy, -pdx], axis=1))
     else:
-        dx, dy = d[:, 0], d[:, 1]
-    val = _orientation(dx, dy)
+        val = _orientation(pdx, pdy)
     # 5. pairs with an occluded entry → 0
     both = visible[:, plan.pair_i] & visible[:, plan.pair_j]
     val *= np.concatenate([both, both], axis=1) if variant == "dual" else both
-    # 4. diagonal: distance of each entry from the root (the origin)
-    frame_ok = (vis_src[:, plan.required].all(axis=1) & (scale > MIN_SCALE_PX)
-                & (aligned | (plan.align_m is None)))
-    dist = np.hypot(e[:, 0], e[:, 1])
+    # 4. diagonal: distance of each entry from its root (the origin)
+    frame_ok = (((~vis_src).astype(np.float32) @ plan.required) == 0) \
+        & (scale > MIN_SCALE_PX) & (aligned | ~plan.has_align)
+    dist = np.hypot(ex, ey)
     if diagonal == "scaled":
-        good = frame_ok[:, None] & visible
-        dist = np.divide(dist, scale[:, None], out=np.zeros_like(dist), where=good)
+        good = frame_ok[:, plan.part_of] & visible
+        dist = np.divide(dist, scale_k, out=np.zeros_like(dist), where=good)
         np.minimum(dist, MAX_DIAGONAL, out=dist)
     else:
-        dist = np.where(visible & vis_src[:, plan.root_m, None], dist, 0.0)
-    # assemble the matrix: one gather from [pairs, diagonal (, dual pairs)]
-    p_count = plan.pair_i.size
-    full = np.concatenate([val[:, :p_count], dist.astype(np.float32), val[:, p_count:]],
+        dist = np.where(visible & vis_src[:, plan.root_m], dist, 0.0)
+    # assemble the matrices: one gather from [pairs, diagonal (, dual pairs)]
+    n_pairs = plan.pair_i.size
+    full = np.concatenate([val[:, :n_pairs], dist.astype(np.float32), val[:, n_pairs:]],
                           axis=1)
-    layout = plan.layout if variant != "dual" else plan.layout_dual
-    matrix = np.take(full, layout, axis=1).reshape(n, k_entries, k_entries)
+    flat = np.take(full, plan.layout_dual if variant == "dual" else plan.layout, axis=1)
+    matrices, start = [], 0
+    for k in plan.sizes:
+        matrices.append(flat[:, start:start + k * k].reshape(n, k, k))
+        start += k * k
     missing = (plan.n_inputs - vis_src @ plan.inputs) / plan.n_inputs
-    return matrix, visible, missing, aligned, frame_ok
+    return matrices, visible, missing, aligned, frame_ok
 
 
 def ensrm(points: np.ndarray, region: Region, *, threshold: float = OCCLUSION_THRESHOLD,
@@ -329,6 +370,18 @@ def ensrm(points: np.ndarray, region: Region, *, threshold: float = OCCLUSION_TH
     without their aspect-ratio skew; frames whose scale points are occluded get a zero
     diagonal. ``"raw"`` keeps pixels (the diagonal then carries the face's image size).
     """
+    return ensrm_parts(points, ((region, False),), threshold=threshold, diagonal=diagonal,
+                       variant=variant)[0]
+
+
+def ensrm_parts(points: np.ndarray, parts: Sequence[Part], *,
+                threshold: float = OCCLUSION_THRESHOLD, diagonal: Diagonal = "scaled",
+                variant: Variant = "paper") -> list[RegionDescriptor]:
+    """The eNSRM of several regions of the same frames in one pass, each ``(region,
+    mirrored)``: a mirrored part reads the region on the mirrored face (x → −x, left and
+    right swapped; the descriptor is translation invariant), so ``(REYE, True)`` is the
+    left eye. One frame costs about what one region costs alone, and each region's
+    result is exactly what :func:`ensrm` gives for it (or for the mirrored points)."""
     if diagonal not in ("scaled", "raw"):
         raise InputError(f"diagonal must be 'scaled' or 'raw', got {diagonal!r}")
     if variant not in ("paper", "dual"):
@@ -336,19 +389,26 @@ def ensrm(points: np.ndarray, region: Region, *, threshold: float = OCCLUSION_TH
     if not math.isfinite(threshold):
         raise InputError(f"threshold must be finite, got {threshold!r}")
     p, single = _as_frames(points)
-    plan = _plan(region)
+    parts = tuple((r, bool(m)) for r, m in parts)
+    plan = _plan(parts)
     if p.shape[0] <= _CHUNK:  # one block (a single frame above all): no copies
-        matrix, visible, missing, aligned, frame_ok = _block(p, plan, float(threshold),
-                                                             diagonal, variant)
+        matrices, visible, missing, aligned, frame_ok = _block(p, plan, float(threshold),
+                                                               diagonal, variant)
     else:
-        parts = [_block(p[i:i + _CHUNK], plan, float(threshold), diagonal, variant)
-                 for i in range(0, p.shape[0], _CHUNK)]
-        matrix, visible, missing, aligned, frame_ok = (
-            np.concatenate(a) for a in zip(*parts, strict=True))
-    if single:
-        matrix, visible, missing, aligned, frame_ok = (
-            a[0] for a in (matrix, visible, missing, aligned, frame_ok))
-    return RegionDescriptor(region, matrix, visible, missing, aligned, frame_ok)
+        blocks = [_block(p[i:i + _CHUNK], plan, float(threshold), diagonal, variant)
+                  for i in range(0, p.shape[0], _CHUNK)]
+        matrices = [np.concatenate([b[0][r] for b in blocks]) for r in range(len(parts))]
+        visible, missing, aligned, frame_ok = (
+            np.concatenate([b[i] for b in blocks]) for i in range(1, 5))
+    out, start = [], 0
+    for r, ((region, _), k) in enumerate(zip(parts, plan.sizes, strict=True)):
+        fields = (matrices[r], visible[:, start:start + k], missing[:, r], aligned[:, r],
+                  frame_ok[:, r])
+        if single:
+            fields = tuple(a[0] for a in fields)
+        out.append(RegionDescriptor(region, *fields))
+        start += k
+    return out
 
 
 def ensrm_mirrored(points: np.ndarray, region: Region, image_width: float = 0.0, *,
@@ -394,6 +454,7 @@ __all__ = [
     "ensrm",
     "ensrm_left_eye",
     "ensrm_mirrored",
+    "ensrm_parts",
     "flatten",
     "missing_fraction",
 ]
