@@ -24,6 +24,7 @@ def test_shipped_data_is_importable_as_package_resources() -> None:
     models = resources.files("mocapnet_total.face.models")
     for region in ("reye", "mouth", "head"):
         assert models.joinpath(f"{region}.onnx").is_file()
+        assert models.joinpath(f"{region}.int8.onnx").is_file()  # the default precision
         assert models.joinpath(f"{region}.json").is_file()
     samples = resources.files("mocapnet_total.samples").joinpath("landmarks")
     assert samples.joinpath("WolfgangLanger_Pexels.jsonl.gz").is_file()

@@ -125,3 +125,12 @@ def test_quantize_command_writes_int8_beside_trained_models(tmp_path: Path,
     mine = load_region("head", tmp_path)  # the card now holds the new file's source hash
     x = ensrm(pts, TASKS["head"].region, variant="dual").flat()
     np.testing.assert_array_equal(mine.predict(x), load_region("head").predict(x))
+
+
+def test_a_graph_onnxruntime_cannot_load_is_a_one_line_error(tmp_path: Path) -> None:
+    for name in ("head.onnx", "head.json", "head.int8.onnx"):
+        shutil.copy(model_dir() / name, tmp_path / name)
+    (tmp_path / "head.int8.onnx").write_bytes(b"not a graph")
+    with pytest.raises(MocapnetError, match=r"cannot load .*head\.int8\.onnx.*fp32") as info:
+        load_region("head", tmp_path, check=False)
+    assert "\n" not in str(info.value)

@@ -108,7 +108,7 @@ class FaceCapture:
     ``refine`` > 0 runs that many least-squares evaluations of the rig (pose, every
     channel and the identity) from the network's answer on each frame whose head region
     ran: far more accurate head pose (the identity is estimated, not assumed), at
-    20–70 ms a frame (3–30 evaluations; 6 already reach what 30 do) instead of ~1.5 ms —
+    20–70 ms a frame (3–30 evaluations; 6 already reach what 30 do) instead of ~0.9 ms —
     for offline work (see the README's numbers).
     ``refine_for="armature"`` then refits the expression channels (pose and gaze held)
     on the armature's own face, the mean identity, which is what a BVH is played on:

@@ -88,7 +88,12 @@ def load_region(name: str, directory: str | Path | None = None, threads: int = 1
     opts.intra_op_num_threads = threads
     opts.inter_op_num_threads = 1
     opts.log_severity_level = 3
-    session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+    try:
+        session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+    except Exception as exc:  # onnxruntime raises its own types; name the file and a way out
+        hint = " (or use precision 'fp32', --precision fp32)" if precision == "int8" else ""
+        raise MocapnetError(f"onnxruntime {ort.__version__} cannot load {path}: "
+                            f"{str(exc).splitlines()[0]}{hint}") from None
     return RegionModel(name, card, session, precision)
 
 
