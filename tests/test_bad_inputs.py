@@ -629,6 +629,53 @@ def test_an_output_that_cannot_be_written(tmp_path: Path,
     assert_error(code, err, out, "Not a directory")
 
 
+@pytest.mark.parametrize("case", ["no-int8-graph", "stale-int8-graph", "unloadable-graph",
+                                  "graph-of-another-region"])
+def test_face_models_that_cannot_run(case: str, tmp_path: Path,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    """``--models DIR`` (or the shipped folder, edited): what a retrained, half-copied or
+    damaged model folder gets, before anything is written."""
+    import shutil
+
+    from mocapnet_total.face.ensemble import model_dir
+
+    models = tmp_path / "models"
+    shutil.copytree(model_dir(), models)
+    if case == "no-int8-graph":  # trained before int8 copies existed
+        (models / "mouth.int8.onnx").unlink()
+        bad, words = models, "no int8 graph for region 'mouth'"
+    elif case == "stale-int8-graph":  # retrained (other weights), the old int8 copy kept
+        onnx = pytest.importorskip("onnx")
+        from onnx import numpy_helper
+
+        graph = onnx.load(str(models / "mouth.onnx"))
+        w = next(i for i in graph.graph.initializer if i.name.endswith("head.weight"))
+        w.CopyFrom(numpy_helper.from_array(numpy_helper.to_array(w) * 1.01, w.name))
+        onnx.save(graph, str(models / "mouth.onnx"))
+        bad, words = models / "mouth.int8.onnx", "was not made from mouth.onnx as it is now"
+    elif case == "graph-of-another-region":  # head's graphs copied over the mouth's
+        for suffix in (".onnx", ".int8.onnx"):
+            shutil.copy(models / f"head{suffix}", models / f"mouth{suffix}")
+        card = json.loads((models / "mouth.json").read_text())
+        card["int8"]["source_sha256"] = json.loads(
+            (models / "head.json").read_text())["int8"]["source_sha256"]
+        (models / "mouth.json").write_text(json.dumps(card))
+        bad, words = models / "mouth.int8.onnx", "the graph belongs to another model"
+    else:
+        (models / "reye.int8.onnx").write_bytes(b"\x00" * 64)
+        bad, words = models / "reye.int8.onnx", "cannot load"
+    out = tmp_path / "o.bvh"
+    code, err = cli(capsys, "capture", SAMPLE, "--parts", "face", "--models", models,
+                    "--bvh", out, "-q")
+    line = assert_error(code, err, bad, words)
+    assert "--precision fp32" in line or "quantize" in line or "another model" in line
+    assert not out.exists()
+    if case in ("no-int8-graph", "stale-int8-graph"):  # float32 still runs
+        code, err = cli(capsys, "capture", SAMPLE, "--parts", "face", "--models", models,
+                        "--precision", "fp32", "--bvh", out, "-q")
+        assert code == EXIT_OK, err
+
+
 def test_an_unforeseen_exception_is_one_line_not_a_traceback(
         tmp_path: Path, capsys: pytest.CaptureFixture[str],
         monkeypatch: pytest.MonkeyPatch) -> None:
@@ -656,7 +703,8 @@ def test_every_row_of_the_readme_table_names_tests_that_exist() -> None:
     section = text.split("\n## Bad input\n", 1)[1].split("\n## ", 1)[0]
     rows = [line for line in section.splitlines() if line.startswith("| ")][1:]  # no header
     assert len(rows) >= 20
-    files = {"test_bad_inputs.py", "test_crash_safety.py", "test_capture.py"}
+    files = {"test_bad_inputs.py", "test_crash_safety.py", "test_capture.py",
+             "test_quantize.py"}
     done = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
                            "-p", "no:cacheprovider", *(f"tests/{f}" for f in sorted(files))],
                           cwd=REPO, capture_output=True, text=True, timeout=120)

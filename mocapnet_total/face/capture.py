@@ -2,8 +2,9 @@
 
 The library entry point that body trackers and the CLI call. Per frame: occlusion per
 region (confidence < 0.4; a region with more than 15 % of its inputs missing is not run),
-one eNSRM descriptor per region, one onnxruntime call per region for the whole batch
-(the left eye runs the right-eye model on the mirrored face), then the hold / neutral
+the eNSRM descriptors of all regions in one pass, one onnxruntime call per model for the
+whole batch (the left eye runs the right-eye model on the mirrored face; 8-bit weights by
+default, :mod:`mocapnet_total.face.quantize`), then the hold / neutral
 policy for regions that did not run, optional "eyes move together", the head's
 translation by least squares, gaze vectors, and BVH channels for the default armature.
 

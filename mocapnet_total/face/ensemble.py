@@ -94,7 +94,25 @@ def load_region(name: str, directory: str | Path | None = None, threads: int = 1
         hint = " (or use precision 'fp32', --precision fp32)" if precision == "int8" else ""
         raise MocapnetError(f"onnxruntime {ort.__version__} cannot load {path}: "
                             f"{str(exc).splitlines()[0]}{hint}") from None
+    _check_shapes(path, session, card, card_path)
     return RegionModel(name, card, session, precision)
+
+
+def _check_shapes(path: Path, session: ort.InferenceSession, card: dict,
+                  card_path: Path) -> None:
+    """The graph must take the card's K·K descriptor and give its channels: a graph copied
+    over another region's would otherwise fail at its first frame."""
+    size = card.get("descriptor", {}).get("size")
+    want_in = None if size is None else int(size) ** 2
+    got_in = session.get_inputs()[0].shape[-1]
+    got_out = session.get_outputs()[0].shape[-1]
+    want_out = len(card.get("channels", []))
+    if (want_in is not None and isinstance(got_in, int) and got_in != want_in) or \
+            (want_out and isinstance(got_out, int) and got_out != want_out):
+        raise MocapnetError(f"{path} takes {got_in} inputs and gives {got_out} channels, "
+                            f"but its card {card_path.name} describes {want_in} and "
+                            f"{want_out}: the graph belongs to "
+                            "another model")
 
 
 @lru_cache(maxsize=8)
