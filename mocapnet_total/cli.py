@@ -233,6 +233,21 @@ def _face_capture(args: argparse.Namespace):
 
 
 def _run_capture(source_path: str, outputs, args: argparse.Namespace) -> int:
+    from contextlib import nullcontext
+
+    from mocapnet_total.sources.frames import kind_of
+    from mocapnet_total.sources.mediapipe_quiet import native_stderr_off
+
+    try:
+        rgb = kind_of(source_path) != "landmarks"
+    except MocapnetError:
+        rgb = False  # open_source says what is wrong with it
+    # MediaPipe's C++ log lines off the terminal (into the debug log; -v shows them live)
+    with native_stderr_off() if rgb and not args.verbose else nullcontext():
+        return _capture_source(source_path, outputs, args)
+
+
+def _capture_source(source_path: str, outputs, args: argparse.Namespace) -> int:
     from mocapnet_total import compositor
     from mocapnet_total.camera import parse_camera
     from mocapnet_total.sources.frames import open_source

@@ -8,11 +8,12 @@ dependencies, keeping ``opencv-python-headless``.
 
 from __future__ import annotations
 
-import warnings
 from types import TracebackType
 from typing import Any
 
 import numpy as np
+
+from mocapnet_total.sources.mediapipe_quiet import protobuf_warning_off
 
 
 class FaceMesh478:
@@ -26,21 +27,19 @@ class FaceMesh478:
     def __init__(self, *, static_image_mode: bool, max_num_faces: int = 1,
                  min_detection_confidence: float = 0.5,
                  min_tracking_confidence: float = 0.5) -> None:
-        import mediapipe as mp
+        with protobuf_warning_off():
+            import mediapipe as mp
 
-        self._mesh: Any = mp.solutions.face_mesh.FaceMesh(
-            static_image_mode=static_image_mode, max_num_faces=max_num_faces,
-            refine_landmarks=True, min_detection_confidence=min_detection_confidence,
-            min_tracking_confidence=min_tracking_confidence)
+            self._mesh: Any = mp.solutions.face_mesh.FaceMesh(
+                static_image_mode=static_image_mode, max_num_faces=max_num_faces,
+                refine_landmarks=True, min_detection_confidence=min_detection_confidence,
+                min_tracking_confidence=min_tracking_confidence)
 
     def __call__(self, bgr: np.ndarray) -> np.ndarray | None:
         """The first face's 478 points in pixels of ``bgr``, or ``None`` if none was found."""
         h, w = bgr.shape[:2]
         rgb = np.ascontiguousarray(bgr[..., ::-1])
-        with warnings.catch_warnings():
-            # mediapipe 0.10.14 calls a protobuf API that protobuf 4.25 marks deprecated.
-            warnings.filterwarnings("ignore", message=r"SymbolDatabase\.GetPrototype",
-                                    category=UserWarning)
+        with protobuf_warning_off():
             result = self._mesh.process(rgb)
         if not result.multi_face_landmarks:
             return None

@@ -34,9 +34,7 @@ and :func:`stack_results` are pure numpy / OpenCV.
 
 from __future__ import annotations
 
-import warnings
-from collections.abc import Iterable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from types import TracebackType
 from typing import Any
@@ -47,6 +45,7 @@ from numpy.typing import NDArray
 
 from mocapnet_total.landmarks import empty_face
 from mocapnet_total.mediapipe_map import face478_to_face70
+from mocapnet_total.sources.mediapipe_quiet import protobuf_warning_off
 
 __all__ = [
     "HAND_LANDMARKS",
@@ -181,10 +180,10 @@ class Holistic:
                  min_detection_confidence: float = 0.5,
                  min_tracking_confidence: float = 0.5, extra_hands: bool = True,
                  assign: bool = True) -> None:
-        import mediapipe as mp
-
         self.assign = assign
-        with _quiet():
+        with protobuf_warning_off():
+            import mediapipe as mp
+
             self._graph: Any = mp.solutions.holistic.Holistic(
                 static_image_mode=static_image_mode, model_complexity=model_complexity,
                 smooth_landmarks=smooth_landmarks,
@@ -202,7 +201,7 @@ class Holistic:
         """Landmarks of the most prominent person in ``bgr`` (None for parts not found)."""
         h, w = bgr.shape[:2]
         rgb = np.ascontiguousarray(bgr[..., ::-1])
-        with _quiet():
+        with protobuf_warning_off():
             r = self._graph.process(rgb)
             extra = self._hands.process(rgb) if self._hands is not None else None
         px = np.array([w, h, w], dtype=float)
@@ -235,15 +234,6 @@ class Holistic:
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         self.close()
-
-
-@contextmanager
-def _quiet() -> Iterator[None]:
-    """Silence the protobuf deprecation mediapipe 0.10.14 triggers (as facemesh.py does)."""
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=r"SymbolDatabase\.GetPrototype",
-                                category=UserWarning)
-        yield
 
 
 def _xyz(landmarks: Any) -> NDArray[np.float64]:
