@@ -212,6 +212,7 @@ class FaceCapture:
         # 1–3. descriptors, one network call per model (both eyes in one, the left eye
         # through the mirror)
         results = self._run_models(pts)
+        head_camera, head_ran = None, None  # the head's rotation in the camera where it ran
         for region in REGION_NAMES:
             d, ok, out = results[region]
             if region == "leye":
@@ -219,7 +220,9 @@ class FaceCapture:
             if region == "head" and ok.any():  # relative to the viewing ray → camera
                 ray = viewing_rotation(face_centre(pts[ok], self._centre, self.threshold),
                                        intr[ok])
-                out[ok] = neck1_from_head_rotation(ray @ head_rotation_from_neck1(out[ok]))
+                camera_rotation = ray @ head_rotation_from_neck1(out[ok])
+                out[ok] = neck1_from_head_rotation(camera_rotation)
+                head_camera, head_ran = camera_rotation, ok
             descriptors[region] = d.matrix if ok.all() else d.matrix * ok[:, None, None]
             values[:, self._out_cols[region]] = out
             status[region][~ok] = "missing"
@@ -231,7 +234,7 @@ class FaceCapture:
             self._apply_policy(region, values, status[region])
         # 6. the optional refinement, frame by frame on the unfiltered values
         head = self._out_cols["head"]
-        rotation = head_rotation_from_neck1(values[:, head])
+        rotation = self._head_rotation(values[:, head], head_camera, head_ran)
         if self.refine > 0:
             translation = self._translation(pts, rotation, intr)
             self._refine(pts, values, rotation, translation, intr, status["head"] == "ok")
@@ -250,6 +253,19 @@ class FaceCapture:
         gaze = np.einsum("nij,nkj->nki", rotation, gaze_local)
         return FaceBatch(self.channel_names, values, rotation, translation,
                          {"right": gaze[:, 0], "left": gaze[:, 1]}, status, descriptors)
+
+    @staticmethod
+    def _head_rotation(neck1: np.ndarray, camera: np.ndarray | None,
+                       ran: np.ndarray | None) -> np.ndarray:
+        """Head rotations (N, 3, 3): where the head network ran, the camera-frame rotation
+        its channels were made from (no Euler round trip); elsewhere (held, neutral) from
+        the channels. Row by row, so a frame gets the same bits in any batch."""
+        if ran is not None and ran.all():
+            return camera
+        rotation = head_rotation_from_neck1(neck1)
+        if ran is not None:
+            rotation[ran] = camera
+        return rotation
 
     # ----------------------------------------------------------------------------------
     def _descriptors(self, pts: np.ndarray, model_names: Sequence[str]

@@ -149,7 +149,6 @@ class _Plan:
     part_of: np.ndarray      # (K,) which part each entry belongs to
     pair_i: np.ndarray       # (P,) upper-triangle pairs i < j within each part
     pair_j: np.ndarray
-    pairs: np.ndarray        # (K, P): column q gives p_j − p_i for pair q (b − a, a=i, b=j)
     layout: np.ndarray       # (ΣK_r²,) where entry (i, j) comes from in [pairs, diagonal]
     layout_dual: np.ndarray  # (ΣK_r²,) the same over [pairs, diagonal, dual pairs]
     sizes: tuple[int, ...]   # K_r per part
@@ -256,14 +255,13 @@ def _build_plan(parts: tuple[Part, ...]) -> _Plan:
         scale_vec[pos[r][a], q] -= 1.0
         scale_mean[q, r] = 1.0 / len(parts[r][0].scale)
     pi, pj = np.concatenate(pi_all), np.concatenate(pj_all)
-    eye = np.eye(k_all)
     flips = np.asarray(flip)
     return _Plan(
         src=np.asarray(src, dtype=np.intp),
         flip=None if (flips > 0).all() else np.stack([flips, np.ones(n_src)]),
         dep=dep, inputs=inputs, n_inputs=inputs.sum(axis=0), required=required,
         build=build, shift=shift, part_of=part_of, pair_i=pi, pair_j=pj,
-        pairs=eye[:, pj] - eye[:, pi], layout=np.concatenate(lay),
+        layout=np.concatenate(lay),
         layout_dual=np.concatenate(lay_dual), sizes=sizes, root_m=root_m,
         align_o=align_o, align_t=align_t, has_align=has_align, align_vec=align_vec,
         align_dir=align_dir, scale_vec=scale_vec, scale_mean=scale_mean)
@@ -327,8 +325,8 @@ def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal,
     visible = (~vis_src).astype(np.float32) @ plan.dep == 0  # all sources visible
     # 3. off-diagonal orientations of the pairs i < j (a = row i, b = column j); "dual"
     # reads the pair turned by 90°, (dx, dy) → (dy, −dx), in the same call
-    pdx = (ex @ plan.pairs).astype(np.float32)
-    pdy = (ey @ plan.pairs).astype(np.float32)
+    pdx = (ex[:, plan.pair_j] - ex[:, plan.pair_i]).astype(np.float32)  # b − a
+    pdy = (ey[:, plan.pair_j] - ey[:, plan.pair_i]).astype(np.float32)
     if variant == "dual":
         val = _orientation(np.concatenate([pdx, pdy], axis=1),
                            np.concatenate([pdy, -pdx], axis=1))
