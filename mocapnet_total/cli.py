@@ -286,7 +286,7 @@ def _capture_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--refine", type=int, default=0, metavar="N",
                    help="refine each frame by N rig least-squares evaluations from the "
                         "network's answer: much better head pose and jaw (6 gets what 30 "
-                        "does, ~40 ms a frame; see the README)")
+                        "does, ~33 ms a frame; see the README)")
     p.add_argument("--refine-for", choices=["pose", "armature"], default="pose",
                    help="with --refine: 'pose' fits pose, expression and the person's face "
                         "shape (best head pose, gaze and expression values); 'armature' "
