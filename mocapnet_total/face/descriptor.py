@@ -128,13 +128,16 @@ eye's region)."""
 class _Plan:
     """Regions turned into index and weight arrays (built once per set of regions).
 
-    Everything linear in the coordinates is a matrix here, so a block of frames takes a
-    few matrix products over ``(n, 2, ·)`` arrays (x and y together) instead of many
-    small gathers: a single frame is bound by the number of numpy calls, not by data.
+    Everything linear in the coordinates is a matrix or an index array here, so a block
+    of frames takes a few whole-array operations over ``(n, 2, ·)`` arrays (x and y
+    together): a single frame is bound by the number of numpy calls, not by data.
     Several regions stand side by side (block-diagonal matrices, R parts, K entries in
-    all), so one pass computes them all. Every matrix has at most two non-zeros per
-    column, so the products are exact sums whatever else stands beside a region: a
-    region's descriptor is the same bits alone or with others.
+    all), so one pass computes them all. Pairs are gathered, not multiplied, and the
+    products left have at most two non-zeros per column for the shipped regions (their
+    one halfway point, pupil–nose, shares the root), so each is an exact sum whatever
+    stands beside a region: its descriptor is the same bits alone or with others
+    (``tests/test_descriptor.py`` checks it). A region with a halfway point away from its
+    root would get three terms there, whose rounding may depend on the layout (1 ulp).
     """
 
     src: np.ndarray          # (M,) point indices the parts read (mirrored: MIRROR[·])
