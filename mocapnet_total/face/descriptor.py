@@ -69,7 +69,8 @@ MAX_DIAGONAL = 1e3
 """Scaled root distances are capped here (a thousand face scales: no face reaches it), so
 degenerate input cannot overflow the float32 matrix."""
 
-_CHUNK = 8192  # frames per block: keeps the (frames, pairs) temporaries in cache
+_CHUNK = 2048  # frames per block: keeps the (frames, pairs) temporaries in cache (measured:
+#                faster and half the peak memory of 8192 on a 5000-frame batch)
 
 
 @dataclass(frozen=True, eq=False)
