@@ -47,7 +47,11 @@ DETECTOR_VIDEO = Path("real") / "video" / "single_face.mp4"
 SKIPPED = "skipped"
 
 
-def _latency(fn: Callable[[int], object], n: int) -> dict:
+def _latency(fn: Callable[[int], object], n: int, warm_up: int = 50) -> dict:
+    """p50 and p99 of ``n`` calls, after ``warm_up`` untimed ones (first calls build
+    caches and page in code: not what a running capture sees)."""
+    for i in range(warm_up):
+        fn(i)
     times = np.empty(n)
     for i in range(n):
         t = time.perf_counter()

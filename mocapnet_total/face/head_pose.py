@@ -21,15 +21,18 @@ from mocapnet_total.camera import CAMERA_FROM_BVH
 NECK1_ORDER = "ZXY"
 
 
+_CONJUGATE = np.outer(np.diag(CAMERA_FROM_BVH), np.diag(CAMERA_FROM_BVH))
+"""C·R·C for the diagonal sign matrix C = CAMERA_FROM_BVH is R times this, entry by entry."""
+
+
 def head_rotation_from_neck1(angles: np.ndarray) -> np.ndarray:
     """``neck1`` Z, X, Y rotations (N, 3) in degrees → head rotation in the camera frame."""
-    world = euler_to_matrix(angles, NECK1_ORDER)
-    return CAMERA_FROM_BVH @ world @ CAMERA_FROM_BVH
+    return euler_to_matrix(angles, NECK1_ORDER) * _CONJUGATE  # C · world · C
 
 
 def neck1_from_head_rotation(rotation: np.ndarray) -> np.ndarray:
     """Inverse of :func:`head_rotation_from_neck1`."""
-    return matrix_to_euler(CAMERA_FROM_BVH @ rotation @ CAMERA_FROM_BVH, NECK1_ORDER)
+    return matrix_to_euler(np.asarray(rotation) * _CONJUGATE, NECK1_ORDER)
 
 
 def face_centre(points: np.ndarray, idx: np.ndarray, threshold: float = 0.4) -> np.ndarray:
@@ -113,7 +116,7 @@ def hip_position(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
     camera-seen translation, i.e. ``CAMERA_FROM_BVH · t`` in centimetres.
     """
     neck1, eyes = _rest()
-    world = CAMERA_FROM_BVH @ rotation @ CAMERA_FROM_BVH
+    world = rotation * _CONJUGATE  # C · rotation · C
     target = (translation @ CAMERA_FROM_BVH.T) * 100.0
     return target - neck1 - np.einsum("nij,j->ni", world, eyes - neck1)
 
