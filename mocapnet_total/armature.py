@@ -16,7 +16,7 @@ import difflib
 import json
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
-from functools import cache, lru_cache
+from functools import cache
 from importlib import resources
 from typing import Any
 
@@ -94,31 +94,10 @@ def euler_to_matrix(degrees: ArrayLike, order: str) -> NDArray[np.float64]:
         raise ValueError(f"angles of shape {angles.shape} do not fit order {order!r}")
     if not order:
         return np.broadcast_to(np.eye(3), (*angles.shape[:-1], 3, 3)).copy()
-    # every axis's matrix at once, from one cos and one sin: the same entries as
-    # axis_rotation gives, in a few whole-array operations (this runs once per joint of
-    # every frame in forward kinematics)
-    ones, cos_at, sin_at = _axis_masks(order)
-    rad = np.deg2rad(angles)
-    mats = (np.cos(rad)[..., None] * cos_at + np.sin(rad)[..., None] * sin_at + ones
-            ).reshape(*angles.shape, 3, 3)
-    out = mats[..., 0, :, :]
-    for n in range(1, len(order)):
-        out = out @ mats[..., n, :, :]
+    out = axis_rotation(order[0], angles[..., 0])
+    for n, axis in enumerate(order[1:], start=1):
+        out = out @ axis_rotation(axis, angles[..., n])
     return out
-
-
-@lru_cache(maxsize=64)
-def _axis_masks(order: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per axis of ``order``, (len, 9) row-major masks of its rotation matrix: where the
-    1, the cosines and the (signed) sines go."""
-    ones, cos_at, sin_at = (np.zeros((len(order), 3, 3)) for _ in range(3))
-    for n, axis in enumerate(order):
-        i = _axis(axis)
-        j, k = (i + 1) % 3, (i + 2) % 3
-        ones[n, i, i] = 1.0
-        cos_at[n, j, j] = cos_at[n, k, k] = 1.0
-        sin_at[n, j, k], sin_at[n, k, j] = -1.0, 1.0
-    return tuple(m.reshape(len(order), 9) for m in (ones, cos_at, sin_at))
 
 
 def matrix_to_euler(matrix: ArrayLike, order: str) -> NDArray[np.float64]:
