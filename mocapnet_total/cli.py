@@ -88,7 +88,17 @@ def _precision_option(p: argparse.ArgumentParser) -> None:
 
 
 def _quantize(args: argparse.Namespace) -> int:
+    import importlib.util
+
     from mocapnet_total.face.quantize import write_int8
+
+    needed = ["onnx"] + ([] if args.no_score else ["torch"])
+    missing = [m for m in needed if importlib.util.find_spec(m) is None]
+    if missing:
+        raise MocapnetError(f"quantize needs {' and '.join(missing)} (the 'train' extra: pip "
+                            "install 'mocapnet-total[train]')"
+                            + ("; --no-score skips the scoring, which needs torch"
+                               if missing == ["torch"] else ""))
 
     regions = ["reye", "mouth", "head"] if args.region == "all" else [args.region]
     for region in regions:

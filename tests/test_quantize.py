@@ -134,3 +134,23 @@ def test_a_graph_onnxruntime_cannot_load_is_a_one_line_error(tmp_path: Path) -> 
     with pytest.raises(MocapnetError, match=r"cannot load .*head\.int8\.onnx.*fp32") as info:
         load_region("head", tmp_path, check=False)
     assert "\n" not in str(info.value)
+
+
+def test_quantize_without_the_train_extra_says_what_to_install(
+        tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch) -> None:
+    """torch and onnx cannot be uninstalled for a test; their absence is what
+    ``importlib.util.find_spec`` reports for them."""
+    import importlib.util
+
+    from mocapnet_total.cli import EXIT_ERROR, main
+
+    real = importlib.util.find_spec
+    for gone, words in (("torch", "--no-score skips the scoring"), ("onnx", "needs onnx")):
+        monkeypatch.setattr(importlib.util, "find_spec",
+                            lambda name, *a, g=gone: None if name == g else real(name, *a))
+        assert main(["quantize", "--models", str(tmp_path)]) == EXIT_ERROR
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and words in err and "mocapnet-total[train]" in err
+    monkeypatch.setattr(importlib.util, "find_spec", real)
+    assert main(["quantize", "--models", str(tmp_path), "--no-score"]) == EXIT_ERROR
+    assert "no model for region 'reye'" in capsys.readouterr().err
