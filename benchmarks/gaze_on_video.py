@@ -35,6 +35,8 @@ CAMERA = np.array([1280.0, 1280.0, 640.0, 360.0])
 METHODS = {"one frame at a time": {},
            "--smooth (One Euro, default)": {"smoothing": OneEuroConfig()},
            "One Euro, min_cutoff 0.5 Hz": {"smoothing": OneEuroConfig(min_cutoff=0.5)},
+           "--refine 3, one frame at a time": {"refine": 3},
+           "--refine 3 --smooth": {"refine": 3, "smoothing": OneEuroConfig()},
            "--refine 6, one frame at a time": {"refine": 6},
            "--refine 6 --smooth": {"refine": 6, "smoothing": OneEuroConfig()}}
 

@@ -110,7 +110,8 @@ class FaceCapture:
     channel and the identity) from the network's answer on each frame whose head region
     ran: far more accurate head pose (the identity is estimated, not assumed), at
     20–70 ms a frame (3–30 evaluations; 6 already reach what 30 do) instead of ~0.9 ms —
-    for offline work (see the README's numbers).
+    for offline work (see the README's numbers). With the hold policy (video) each frame
+    starts from the mean identity fitted so far, so 3 evaluations do what 6 do on stills.
     ``refine_for="armature"`` then refits the expression channels (pose and gaze held)
     on the armature's own face, the mean identity, which is what a BVH is played on:
     the BVH then reproduces the landmarks best on MocapNET's armature, its channel values
@@ -177,6 +178,8 @@ class FaceCapture:
         """Forget held values and filter state (a new video)."""
         self._last: dict[str, np.ndarray] = {}
         self._last_translation: np.ndarray | None = None
+        self._identity_sum: np.ndarray | None = None  # refinement: identities fitted so far
+        self._identity_frames = 0
         if self._smoothing is not None:
             self._smoothing.reset()
 
@@ -387,14 +390,28 @@ class FaceCapture:
 
     def _refine(self, pts: np.ndarray, values: np.ndarray, rotation: np.ndarray,
                 translation: np.ndarray, intr: np.ndarray, ran: np.ndarray) -> None:
-        """Rig least squares from the network's answer, in place, frame by frame."""
-        from mocapnet_total.face.fit import fit_face, initial_params
+        """Rig least squares from the network's answer, in place, frame by frame.
 
+        With the hold policy (video) each fit starts from the mean identity of the frames
+        refined so far (since ``reset()``): one person's face shape does not change during
+        a video, so the fit need not find it again from the mean face every frame. Stills
+        (the neutral policy) each start from the mean face."""
+        from mocapnet_total.face.fit import FIT_IDENTITY, fit_face, initial_params
+
+        k = len(FIT_IDENTITY)
+        video = self.policy == "hold"
         for i in np.flatnonzero(ran):
             start = initial_params(self.rig, values[i, self._rig_cols], rotation[i],
                                    translation[i])
+            if video and self._identity_frames:
+                start[-k:] = self._identity_sum / self._identity_frames
             fit = fit_face(pts[i], Camera(*intr[i]), self.rig, initial=start,
                            max_nfev=self.refine)
+            if video:
+                identity = fit.params[-k:]
+                self._identity_sum = (identity.copy() if self._identity_sum is None
+                                      else self._identity_sum + identity)
+                self._identity_frames += 1
             channels = fit.channels
             if self.refine_for == "armature":  # the same pose and gaze on the mean face
                 n_fixed = 6 + len(channels)
