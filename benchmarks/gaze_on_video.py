@@ -9,7 +9,8 @@ of the face holds a random expression, and every frame gets fresh 2D noise. Repo
 mean gaze error of FaceCapture without smoothing, with the default One Euro filter
 (``--smooth``), with a stronger one and with the rig refinement, over all frames and
 over frames at least 0.2 s after a saccade (fixations, where a filter's lag no longer
-counts).
+counts); beside it each method's head-pose and jaw error and its time per frame (with
+the hold policy the refinement carries the person's identity from frame to frame).
 
     python benchmarks/gaze_on_video.py [--sequences 20] [--seconds 10] [--noise 0.015]
 """
@@ -17,6 +18,7 @@ counts).
 from __future__ import annotations
 
 import argparse
+import time
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -35,6 +37,8 @@ CAMERA = np.array([1280.0, 1280.0, 640.0, 360.0])
 METHODS = {"one frame at a time": {},
            "--smooth (One Euro, default)": {"smoothing": OneEuroConfig()},
            "One Euro, min_cutoff 0.5 Hz": {"smoothing": OneEuroConfig(min_cutoff=0.5)},
+           "--refine 3 --policy neutral (every frame from the mean face)":
+               {"refine": 3, "policy": "neutral"},
            "--refine 3, one frame at a time": {"refine": 3},
            "--refine 3 --smooth": {"refine": 3, "smoothing": OneEuroConfig()},
            "--refine 6, one frame at a time": {"refine": 6},
@@ -47,8 +51,9 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def sequence(rng: np.random.Generator, frames: int, noise: float
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Noisy 70-point frames (T, 70, 3), true gaze (T, 2, 3), frames since a saccade (T,)."""
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Noisy 70-point frames (T, 70, 3), true gaze (T, 2, 3), frames since a saccade (T,),
+    true head rotation (T, 3, 3) and jaw opening (T,) in degrees."""
     rig = load_rig()
     names = [c.name for c in rig.channels]
     t = np.arange(frames) / FPS
@@ -78,7 +83,8 @@ def sequence(rng: np.random.Generator, frames: int, noise: float
                             np.tile(CAMERA, (frames, 1)))
     sigma = noise * outer_eye_distance(px)[:, None, None]
     noisy = px + rng.normal(size=px.shape) * sigma
-    return np.concatenate([noisy, np.ones((frames, 70, 1))], axis=-1), gaze, since
+    return (np.concatenate([noisy, np.ones((frames, 70, 1))], axis=-1), gaze, since,
+            rotation, values[:, names.index("jaw_Xrotation")])
 
 
 def main() -> None:
@@ -91,23 +97,37 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     frames = int(args.seconds * FPS)
     errors = {k: [] for k in METHODS}
+    head = {k: [] for k in METHODS}
+    jaw = {k: [] for k in METHODS}
+    seconds = dict.fromkeys(METHODS, 0.0)
     settled = []
     for _ in range(args.sequences):
-        pts, gaze, since = sequence(rng, frames, args.noise)
+        pts, gaze, since, rotation, jaw_true = sequence(rng, frames, args.noise)
         times = np.arange(frames) / FPS
         settled.append(since >= int(0.2 * FPS))
         for name, options in METHODS.items():
-            b = FaceCapture(**options).process_batch(pts, SIZE, CAMERA, times)
+            fc = FaceCapture(**options)
+            start = time.perf_counter()
+            b = fc.process_batch(pts, SIZE, CAMERA, times)
+            seconds[name] += time.perf_counter() - start
             errors[name].append((angle_deg(b.gaze["right"], gaze[:, 0])
                                  + angle_deg(b.gaze["left"], gaze[:, 1])) / 2)
+            relative = np.einsum("nji,njk->nik", b.head_rotation, rotation)
+            head[name].append(np.degrees(np.arccos(np.clip(
+                (np.trace(relative, axis1=1, axis2=2) - 1) / 2, -1, 1))))
+            jaw[name].append(np.abs(b.channels["jaw_Xrotation"] - jaw_true))
     keep = np.concatenate(settled)
+    n = args.sequences * frames
     print(f"{args.sequences} sequences × {frames} frames at {FPS:g} fps, noise σ = "
           f"{args.noise:.1%} of d_outer per axis, held-out identities")
-    print("| gaze estimate | mean error, all frames (°) | fixations ≥ 0.2 s after a saccade (°) |")
-    print("|---|---|---|")
+    print("| estimate | gaze, all frames (°) | gaze on fixations ≥ 0.2 s after a saccade (°) "
+          "| head pose (°) | jaw open (°) | ms a frame |")
+    print("|---|---|---|---|---|---|")
     for name, e in errors.items():
         e = np.concatenate(e)
-        print(f"| {name} | {e.mean():.2f} | {e[keep].mean():.2f} |")
+        print(f"| {name} | {e.mean():.2f} | {e[keep].mean():.2f} | "
+              f"{np.concatenate(head[name]).mean():.2f} | {np.concatenate(jaw[name]).mean():.2f} "
+              f"| {seconds[name] / n * 1e3:.1f} |")
 
 
 if __name__ == "__main__":

@@ -295,8 +295,9 @@ def _capture_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--smooth", action="store_true", help="One Euro filter over time")
     p.add_argument("--refine", type=int, default=0, metavar="N",
                    help="refine each frame by N rig least-squares evaluations from the "
-                        "network's answer: much better head pose and jaw (6 gets what 30 "
-                        "does, ~33 ms a frame; see the README)")
+                        "network's answer: much better head pose and jaw (on stills 6 get "
+                        "what 30 do, ~33 ms a frame; on video 3, ~17 ms, since each frame "
+                        "starts from the face shape fitted so far; see the README)")
     p.add_argument("--refine-for", choices=["pose", "armature"], default="pose",
                    help="with --refine: 'pose' fits pose, expression and the person's face "
                         "shape (best head pose, gaze and expression values); 'armature' "
