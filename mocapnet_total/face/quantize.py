@@ -132,24 +132,19 @@ def write_int8(directory: str | Path, region: str, block_size: int = BLOCK_SIZE,
 
 
 def _scores(base: Path, region: str, card: dict) -> dict:
-    """Held-out scores of the int8 graph, on the rows the float32 card was scored on."""
+    """Held-out scores of the int8 graph, on the rows the float32 card was scored on, and
+    how far it is from the float32 graph there."""
     from mocapnet_total.face.ensemble import load_region
-    from mocapnet_total.face.sampling import SampleConfig
     from mocapnet_total.face.tasks import TASKS, TrainConfig
-    from mocapnet_total.face.training import HELD_OUT_NOISE, held_out_scores, make_data
+    from mocapnet_total.face.training import held_out_scores
 
     fp32 = load_region(region, base, precision="fp32")
     int8 = load_region(region, base, precision="int8", check=False)
     held = card["held_out"]
     requested = held.get("requested", TrainConfig().held_out)  # older cards: the default
-    variant = card["descriptor"]["variant"]
-    scores = held_out_scores(TASKS[region], int8.predict, held["seed"], requested, variant)
-    x, _ = make_data(TASKS[region], requested, held["seed"],
-                     SampleConfig(noise=(HELD_OUT_NOISE, HELD_OUT_NOISE)), variant=variant)
-    diff = np.abs(int8.predict(x).astype(np.float64) - fp32.predict(x))
+    scores = held_out_scores(TASKS[region], int8.predict, held["seed"], requested,
+                             card["descriptor"]["variant"], reference=fp32.predict)
     return {"r2": scores["r2"], "mae_degrees": scores["mae_degrees"],
             "r2_noise_free": scores["r2_noise_free"],
             "mae_degrees_noise_free": scores["mae_degrees_noise_free"],
-            "difference_from_float32_deg": {
-                "mean": round(float(diff.mean()), 4), "max": round(float(diff.max()), 3),
-                "rows": len(x)}}
+            "difference_from_float32_deg": scores["difference_deg"]}

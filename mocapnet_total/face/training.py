@@ -130,18 +130,24 @@ def r2_gap_entries(region: str, r2: dict[str, float]) -> dict:
 
 
 def held_out_scores(task: Task, predict, seed: int, n: int,
-                    variant: str = DESCRIPTOR_VARIANT) -> dict:
+                    variant: str = DESCRIPTOR_VARIANT, reference=None) -> dict:
     """R² and MAE per channel on held-out faces, with detector noise and without.
 
     ``predict`` maps (M, K·K) descriptors to (M, C) degrees (torch or onnxruntime). The
     noise-free scores show what the model learnt; the gap to the noisy ones is what
     1.5 % of d_outer of 2D noise costs (for gaze: ~6° per axis on a 1.2 cm eyeball).
+    ``reference``, another predict (the float32 graph beside its int8 copy), adds
+    ``difference_deg``: mean and largest |predict − reference| on the noisy rows.
     """
     out: dict = {}
     for key, noise in (("", HELD_OUT_NOISE), ("_noise_free", 0.0)):
         cfg = SampleConfig(noise=(noise, noise))
         x, y = make_data(task, n, seed, cfg, variant=variant)
         pred = predict(x)
+        if reference is not None and key == "":
+            diff = np.abs(np.asarray(pred, np.float64) - reference(x))
+            out["difference_deg"] = {"mean": round(float(diff.mean()), 4),
+                                     "max": round(float(diff.max()), 3), "rows": len(x)}
         r2 = r2_scores(pred, y)
         mae = np.abs(pred - y).mean(axis=0)
         out["r2" + key] = {c: round(float(v), 4) for c, v in zip(task.channels, r2, strict=True)}
