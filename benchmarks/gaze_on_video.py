@@ -25,6 +25,7 @@ from scipy.spatial.transform import Rotation
 
 from mocapnet_total import FaceCapture
 from mocapnet_total.camera import CAMERA_FROM_BVH
+from mocapnet_total.evaluate.synthetic import rotation_angle
 from mocapnet_total.face.fit import outer_eye_distance
 from mocapnet_total.face.identity import identity_basis
 from mocapnet_total.face.rig import load_rig
@@ -112,9 +113,7 @@ def main() -> None:
             seconds[name] += time.perf_counter() - start
             errors[name].append((angle_deg(b.gaze["right"], gaze[:, 0])
                                  + angle_deg(b.gaze["left"], gaze[:, 1])) / 2)
-            relative = np.einsum("nji,njk->nik", b.head_rotation, rotation)
-            head[name].append(np.degrees(np.arccos(np.clip(
-                (np.trace(relative, axis1=1, axis2=2) - 1) / 2, -1, 1))))
+            head[name].append(rotation_angle(b.head_rotation, rotation))
             jaw[name].append(np.abs(b.channels["jaw_Xrotation"] - jaw_true))
     keep = np.concatenate(settled)
     n = args.sequences * frames

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Literal
@@ -21,6 +20,7 @@ import numpy as np
 import onnxruntime as ort
 
 from mocapnet_total.errors import MocapnetError
+from mocapnet_total.face.quantize import INT8_SUFFIX, file_sha256
 
 MODEL_PACKAGE = "mocapnet_total.face.models"
 Precision = Literal["int8", "fp32"]
@@ -61,8 +61,6 @@ def load_region(name: str, directory: str | Path | None = None, threads: int = 1
     from the package (or ``directory``). ``check``: the int8 graph must come from the
     float32 graph beside it (the card's hash), so a retrained model cannot run with
     stale int8 weights."""
-    from mocapnet_total.face.quantize import INT8_SUFFIX, file_sha256
-
     if precision not in PRECISIONS:
         raise MocapnetError(f"precision must be one of {', '.join(PRECISIONS)}, "
                             f"got {precision!r}")
@@ -111,11 +109,4 @@ def _check_shapes(path: Path, session: ort.InferenceSession, card: dict,
             (want_out and isinstance(got_out, int) and got_out != want_out):
         raise MocapnetError(f"{path} takes {got_in} inputs and gives {got_out} channels, "
                             f"but its card {card_path.name} describes {want_in} and "
-                            f"{want_out}: the graph belongs to "
-                            "another model")
-
-
-@lru_cache(maxsize=8)
-def shipped(name: str, threads: int = 1, precision: Precision = "int8") -> RegionModel:
-    """A shipped region model, loaded once per process, thread count and precision."""
-    return load_region(name, threads=threads, precision=precision)
+                            f"{want_out}: the graph belongs to another model")
