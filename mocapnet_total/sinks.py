@@ -278,8 +278,14 @@ def _extras(face: FaceBatch) -> list[dict]:
     translation = np.round(face.head_translation, 6).tolist()
     gaze = {k: np.round(v, 6).tolist() for k, v in face.gaze.items()}
     regions = {k: v.tolist() for k, v in face.regions.items()}
-    return [{"head_rotation": rotation[i], "head_translation": translation[i],
-             "gaze": {k: v[i] for k, v in gaze.items()},
-             "regions": {k: str(v[i]) for k, v in regions.items()}}
-            for i in range(len(rotation))]
+    identity = np.round(face.identity, 4).tolist()
+    keyframes = face.identity_keyframes.tolist()
+    out = [{"head_rotation": rotation[i], "head_translation": translation[i],
+            "gaze": {k: v[i] for k, v in gaze.items()},
+            "regions": {k: str(v[i]) for k, v in regions.items()}}
+           for i in range(len(rotation))]
+    if len(identity) == len(out):  # the person each frame was solved against
+        for row, coefficients, k in zip(out, identity, keyframes, strict=True):
+            row["identity"] = {"coefficients": coefficients, "keyframes": k}
+    return out
 

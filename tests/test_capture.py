@@ -293,14 +293,16 @@ def _video(seed: int, frames: int) -> tuple[np.ndarray, np.ndarray]:
 def test_video_refinement_starts_from_the_identity_fitted_so_far() -> None:
     """With the hold policy the refinement carries the person's face shape from frame to
     frame: the first frame is what a still gets, later ones are better than stills' cold
-    starts at the same number of evaluations, and reset() forgets it."""
+    starts at the same number of evaluations, and reset() forgets it. (The person's
+    face, learnt from structure from motion, is switched off: it is tested in
+    test_person.py; here the refinement's own carry is.)"""
     from mocapnet_total.geometry import rotation_angle
 
     errors = {"hold": [], "neutral": []}
     for seed in (3, 4):
         pts, truth = _video(seed, 30)
-        video = FaceCapture(refine=3, policy="hold")
-        still = FaceCapture(refine=3, policy="neutral")
+        video = FaceCapture(refine=3, policy="hold", person=False)
+        still = FaceCapture(refine=3, policy="neutral", person=False)
         first = video.process_batch(pts[:1], SIZE)
         np.testing.assert_array_equal(first.values, still.process_batch(pts[:1], SIZE).values)
         rest = video.process_batch(pts[1:], SIZE)

@@ -323,6 +323,8 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
             flat = ensrm(pts[:1], task.region, variant=m.variant).flat()
             out["single_frame"][f"{name} network{label}"] = _latency(
                 lambda i, m=m, f=flat: m.predict(f), calls)
+    person = _person_cost(frames, calls, threads)
+    out["single_frame"].update(person["single_frame"])
     batch = FaceCapture(threads=threads, precision="int8")
     batch32 = FaceCapture(threads=threads, precision="fp32")
     out["throughput_fps"] = {
@@ -332,6 +334,7 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
         "cv2.solvePnP": _throughput(lambda: [pnp(i) for i in range(frames)], frames, 1),
         "MediaPipe 478 → 70 points": _throughput(lambda: face478_to_face70(mesh), frames),
     }
+    out["throughput_fps"].update(person["throughput_fps"])
     face_rss = peak_rss_mb()  # FaceCapture single and batch, before the other sessions
     for name, task in TASKS.items():
         out["throughput_fps"][f"eNSRM {name}"] = _throughput(
@@ -425,6 +428,42 @@ def _mesh478(frames: int) -> np.ndarray:
     return np.ascontiguousarray(np.resize(mesh, (frames, *mesh.shape[1:])))
 
 
+VIDEO_DEFAULT = "FaceCapture.process, a video (default: learns the person)"
+VIDEO_NETWORKS = "FaceCapture.process, a video, person=False (the networks alone)"
+VIDEO_BATCH = "FaceCapture.process_batch, a video (default, learning included)"
+VIDEO_BATCH_NETWORKS = "FaceCapture.process_batch, a video, person=False"
+
+
+def _person_cost(frames: int, calls: int, threads: int) -> dict:
+    """What learning the person's face costs over the networks alone, on a synthetic
+    video (one person turning their head; the random stills above are no video): single
+    frames interleaved call by call, so both see the same machine; batches from a fresh
+    capture each time, the learning included."""
+    from mocapnet_total.face.sampling import VIDEO_CAMERA, synthetic_video
+
+    v = synthetic_video(np.random.default_rng(7), 600, noise=0.01)
+    pts = np.resize(v.points, (max(frames, len(v.points)), *v.points.shape[1:]))
+    times = np.arange(len(pts)) / 30.0
+    single = {p: FaceCapture(threads=1, person=p) for p in (True, False)}  # default precision
+    taken: dict[bool, list[float]] = {True: [], False: []}
+    for i in range(calls + 50):
+        for p, fc in single.items():
+            t = time.perf_counter()
+            fc.process(pts[i % len(pts)], SIZE, VIDEO_CAMERA, times[i])
+            if i >= 50:
+                taken[p].append(time.perf_counter() - t)
+    lat = {p: {"p50_ms": float(np.median(x) * 1e3), "p99_ms": float(np.percentile(x, 99) * 1e3)}
+           for p, x in taken.items()}
+
+    def batch(p: bool) -> None:
+        FaceCapture(threads=threads, person=p).process_batch(
+            pts[:frames], SIZE, VIDEO_CAMERA, times[:frames])
+
+    return {"single_frame": {VIDEO_DEFAULT: lat[True], VIDEO_NETWORKS: lat[False]},
+            "throughput_fps": {VIDEO_BATCH: _throughput(lambda: batch(True), frames),
+                               VIDEO_BATCH_NETWORKS: _throughput(lambda: batch(False), frames)}}
+
+
 def _ratios(r: dict) -> dict:
     sf, fps = r["single_frame"], r["throughput_fps"]
     face = sf["FaceCapture.process"]["p50_ms"]
@@ -436,6 +475,11 @@ def _ratios(r: dict) -> dict:
         "FaceCapture batch fps / solvePnP fps":
             fps["FaceCapture.process_batch"] / fps["cv2.solvePnP"],
     }
+    if VIDEO_DEFAULT in sf:  # issue #15: the default ≤ 1.5× the networks alone
+        out["a video, default / networks alone, single frame (p50)"] = (
+            sf[VIDEO_DEFAULT]["p50_ms"] / sf[VIDEO_NETWORKS]["p50_ms"])
+        out["a video, default / networks alone, batch time"] = (
+            fps[VIDEO_BATCH_NETWORKS] / fps[VIDEO_BATCH])
     if "default_precision" in r:  # the default's time over the other's: ≤ 1.05 is the goal
         int8_fp32 = {"single": face / sf["FaceCapture.process, float32 networks"]["p50_ms"],
                      "batch": fps["FaceCapture.process_batch, float32 networks"]

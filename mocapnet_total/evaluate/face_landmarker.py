@@ -82,6 +82,19 @@ def mean_rotation(rotations: np.ndarray) -> np.ndarray:
     return u @ np.diag([1.0, 1.0, d]) @ vt
 
 
+def yaw_slope(reference: np.ndarray, predicted: np.ndarray) -> float | None:
+    """How far the predicted yaw swings per degree of the reference's (least-squares
+    slope of one on the other; both in one head frame, yaw about the camera's vertical):
+    1 is agreement, 2 is the networks' over-swing of issue #15. None where the reference
+    hardly turns (yaw std under 1°)."""
+    ref = Rotation.from_matrix(reference).as_euler("YXZ", degrees=True)[:, 0]
+    got = Rotation.from_matrix(predicted).as_euler("YXZ", degrees=True)[:, 0]
+    ref, got = ref - ref.mean(), got - got.mean()
+    if len(ref) < 2 or ref.std() < 1.0:
+        return None
+    return round(float(ref @ got / (ref @ ref)), 3)
+
+
 def compare_rotations(reference: np.ndarray, predicted: np.ndarray) -> dict:
     """Angles between two head-rotation tracks after one constant offset.
 
@@ -92,8 +105,8 @@ def compare_rotations(reference: np.ndarray, predicted: np.ndarray) -> dict:
     rel = np.einsum("nji,njk->nik", reference, predicted)
     offset = mean_rotation(rel)
     angle = rotation_angle(reference @ offset, predicted)
-    return {"frames": len(angle), "offset_deg": _deg(rotation_angle(np.eye(3)[None],
-                                                                     offset[None])[0]),
+    return {"frames": len(angle), "yaw_slope": yaw_slope(reference @ offset, predicted),
+            "offset_deg": _deg(rotation_angle(np.eye(3)[None], offset[None])[0]),
             "offset_rotvec_deg": [round(float(v), 2)
                                   for v in np.degrees(Rotation.from_matrix(offset).as_rotvec())],
             "mean_deg": _deg(angle.mean()), "median_deg": _deg(np.median(angle)),

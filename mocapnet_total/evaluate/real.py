@@ -74,7 +74,7 @@ METHODS = ("capture", "rigid", "rig_fit_mean", "rig_fit")
 REFINED = "capture_refined"  # FaceCapture(refine=N), reported when evaluate_real(refine=N)
 METHOD_LABELS = {"capture": "FaceCapture", "rigid": "rigid mean face",
                  "rig_fit_mean": "rig fit, mean identity", "rig_fit": "rig fit",
-                 REFINED: "FaceCapture refined"}
+                 REFINED: "FaceCapture refined", "solvepnp": "solvePnP, mean face"}
 GOAL_MEDIAN = 0.05  # issue "FaceCapture runtime": median NME ≤ 0.05, below the rigid baseline
 STILL_MOTION = 0.005  # a frame pair is "still" below this mean landmark motion / d_outer
 SAMPLE_VIDEOS = ("single_face", "WolfgangLanger_Pexels", "face_noface", "no_face")
@@ -206,6 +206,29 @@ def rigid_fit(points: np.ndarray, camera: Camera, model: np.ndarray | None = Non
                     np.exp([x[6], x[7], -x[6] - x[7]]), render(x))
 
 
+PNP_POINTS = [*range(17, 27), *range(27, 36), *range(36, 48), 48, 54]
+"""What the geometric baseline of issue #15 solves on: brows, nose, eyes and mouth
+corners (not the jaw line and lips, which the expression moves)."""
+
+
+def solvepnp_rotations(points: np.ndarray, camera: Camera | np.ndarray) -> np.ndarray:
+    """``cv2.solvePnP`` (SQPnP) of each frame's :data:`PNP_POINTS` with the rig's mean
+    face, the geometric baseline: head rotations (N, 3, 3). ``camera`` is one camera or
+    (N, 4) intrinsics."""
+    rig = load_rig()
+    model = (rig.points[PNP_POINTS] - rig.head_origin) @ CAMERA_FROM_BVH.T / 100.0
+    intr = np.broadcast_to(camera.as_array() if isinstance(camera, Camera) else camera,
+                           (len(points), 4))
+    out = np.empty((len(points), 3, 3))
+    for i, p in enumerate(points):
+        fx, fy, cx, cy = intr[i]
+        k = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
+        ok, rvec, _ = cv2.solvePnP(model, np.ascontiguousarray(p[PNP_POINTS, :2], float), k,
+                                   None, flags=cv2.SOLVEPNP_SQPNP)
+        out[i] = cv2.Rodrigues(rvec)[0] if ok else np.eye(3)
+    return out
+
+
 # --------------------------------------------------------------------------------------
 # FaceCapture → rig
 # --------------------------------------------------------------------------------------
@@ -322,7 +345,8 @@ def head_pose_agreement(rs: RealSet, face_landmarker: dict, batch: FaceBatch,
     ray_mp = ray_rotation(eyes, mediapipe_camera(size))
     ray_ours = ray_rotation(eyes, camera)
     ref_ray = np.einsum("nji,njk->nik", ray_mp, ref)
-    tracks = {"capture": batch.head_rotation[rs.keep][i_ours], "rig_fit": fit_rotation[i_ours]}
+    tracks = {"capture": batch.head_rotation[rs.keep][i_ours], "rig_fit": fit_rotation[i_ours],
+              "solvepnp": solvepnp_rotations(rs.faces[i_ours], camera)}
     if refined is not None:
         tracks[REFINED] = refined.head_rotation[rs.keep][i_ours]
     for name, rot in tracks.items():
@@ -512,17 +536,18 @@ def markdown(report: dict) -> str:
                     "constant offset per video and method; as each tool reports it, and "
                     "relative to the line of sight):",
                 "", "| video | method | frames | mean | median | p90 | offset | "
-                    "line of sight: mean | median |",
-                "|---|---|---|---|---|---|---|---|---|"]
+                    "line of sight: mean | median | yaw slope |",
+                "|---|---|---|---|---|---|---|---|---|---|"]
         for name, p in pose:
-            for m in ("capture", REFINED, "rig_fit"):
+            for m in ("capture", REFINED, "solvepnp", "rig_fit"):
                 if m not in p:
                     continue
                 a, b = p[m], p[f"{m}_line_of_sight"]
                 out.append(f"| {name} | {METHOD_LABELS[m]} | {a['frames']} | "
                            f"{a['mean_deg']:.1f} | {a['median_deg']:.1f} | "
                            f"{a['p90_deg']:.1f} | {a['offset_deg']:.1f} | "
-                           f"{b['mean_deg']:.1f} | {b['median_deg']:.1f} |")
+                           f"{b['mean_deg']:.1f} | {b['median_deg']:.1f} | "
+                           f"{_slope(a.get('yaw_slope'))} |")
     jit = [(k, s["jitter"]) for k, s in report["sets"].items() if "jitter" in s]
     if jit:
         out += ["", "Jitter: mean |Δ| per frame (degrees) on still pairs (input motion < "
@@ -535,6 +560,10 @@ def markdown(report: dict) -> str:
                      for g in JITTER_GROUPS]
             out.append(f"| {name} | {j['pairs']} | " + " | ".join(cells) + " |")
     return "\n".join(out)
+
+
+def _slope(v: float | None) -> str:
+    return "– (hardly turns)" if v is None else f"{v:.2f}"
 
 
 def _fmt(v: float | None, digits: int = 4) -> str:

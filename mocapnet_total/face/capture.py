@@ -34,8 +34,14 @@ from mocapnet_total.cpu import auto_precision
 from mocapnet_total.errors import InputError, MocapnetError
 from mocapnet_total.face import channels as ch
 from mocapnet_total.face.channels import REGIONS
-from mocapnet_total.face.descriptor import MAX_MISSING, RegionDescriptor, ensrm_parts
+from mocapnet_total.face.descriptor import (
+    MAX_MISSING,
+    RegionDescriptor,
+    ensrm_parts,
+    joined,
+)
 from mocapnet_total.face.ensemble import Precision, RegionModel, load_region
+from mocapnet_total.face.gaze import gaze_target
 from mocapnet_total.face.head_pose import (
     face_centre,
     head_rotation_from_neck1,
@@ -44,6 +50,7 @@ from mocapnet_total.face.head_pose import (
     solve_translation,
     viewing_rotation,
 )
+from mocapnet_total.face.person import PersonEstimate, PersonPose, track
 from mocapnet_total.face.rig import Rig, eye_directions, load_rig
 from mocapnet_total.face.tasks import (
     HEAD_TARGET,
@@ -85,6 +92,10 @@ class FaceResult:
     head_translation: np.ndarray  # (3,) metres, camera frame
     gaze: dict[str, np.ndarray]  # "right", "left": (3,) unit vectors, camera frame
     regions: dict[str, str]
+    identity: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(K,) the person's identity coefficients this frame was solved with."""
+    identity_keyframes: int = 0
+    """How many keyframes that estimate rests on (0: the mean face)."""
 
 
 @dataclass
@@ -99,6 +110,12 @@ class FaceBatch:
     regions: dict[str, np.ndarray]  # name → (N,) of "ok" / "held" / "neutral"
     descriptors: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     """What each region's network received, (N, K, K) (zeros where it did not run)."""
+    identity: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
+    """(N, K) the person's identity coefficients each frame was solved with
+    (:func:`~mocapnet_total.face.person.identity_coefficients`; zeros: the mean face)."""
+    identity_keyframes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int),
+                                           repr=False)
+    """(N,) how many keyframes that estimate rests on (0: the mean face)."""
 
     def __len__(self) -> int:
         return len(self.values)
@@ -111,7 +128,10 @@ class FaceBatch:
         return FaceResult(dict(zip(self.channel_names, self.values[i].tolist(), strict=True)),
                           self.head_rotation[i].copy(), self.head_translation[i].copy(),
                           {k: v[i].copy() for k, v in self.gaze.items()},
-                          {k: str(v[i]) for k, v in self.regions.items()})
+                          {k: str(v[i]) for k, v in self.regions.items()},
+                          self.identity[i].copy() if len(self.identity) else np.zeros(0),
+                          int(self.identity_keyframes[i]) if len(self.identity_keyframes)
+                          else 0)
 
 
 class FaceCapture:
@@ -140,14 +160,23 @@ class FaceCapture:
     and why); "int8" and "fp32" choose (held-out channels differ by ~0.1° on average, see
     each model card's ``int8`` entry). Either way a frame's result does not depend on the
     rest of its batch.
-    State (held values, filter) carries from call to call; ``reset()`` clears it.
+    ``person`` (the default) learns the subject's face over a video (the hold policy) and
+    solves the head against it (:mod:`mocapnet_total.face.person`): structure from motion
+    on the rigid points, keyframes chosen for the spread of their poses, the head network's
+    rotation as the start of a few Gauss–Newton steps, and the landmarks with the person's
+    difference from the mean face taken out before the eye and mouth networks read them.
+    Stills (the neutral policy) keep the head network's rotation. ``person=False`` runs
+    the networks alone (the head network's rotation as it is); so does ``refine`` > 0,
+    whose fit estimates the identity itself.
+    State (held values, filter, the person) carries from call to call; ``reset()`` clears
+    it.
     """
 
     def __init__(self, models_dir: str | None = None, threshold: float = OCCLUSION_THRESHOLD,
                  max_missing: float = MAX_MISSING, policy: Policy = "hold",
                  eyes_together: bool = False, smoothing: OneEuroConfig | None = None,
                  threads: int = 1, refine: int = 0, refine_for: RefineFor = "pose",
-                 precision: Precision | Literal["auto"] = "auto") -> None:
+                 precision: Precision | Literal["auto"] = "auto", person: bool = True) -> None:
         if policy not in ("hold", "neutral"):
             raise InputError(f"policy must be 'hold' or 'neutral', got {policy!r}")
         if not 0.0 <= threshold <= 1.0:
@@ -157,6 +186,8 @@ class FaceCapture:
         if refine_for not in ("pose", "armature"):
             raise InputError(f"refine_for must be 'pose' or 'armature', got {refine_for!r}")
         self.refine, self.refine_for = int(refine), refine_for
+        # the refinement fits the person's identity itself, from the networks' answer
+        self.person = bool(person) and self.refine == 0
         # One onnxruntime thread per model; ``threads`` > 1 runs the models side by side.
         if precision == "auto":
             precision, self.precision_reason = auto_precision()
@@ -191,8 +222,6 @@ class FaceCapture:
         self._rigid = np.array(sorted(TASKS["head"].region.inputs))
         self._centre = centre_points()
         self._mirror_signs = mirror_signs().astype(np.float64)
-        self._rigid_model = ((self.rig.points[self._rigid] - self.rig.head_origin)
-                             @ CAMERA_FROM_BVH.T / 100.0)
         self._smoothing = None if smoothing is None else OneEuro(smoothing)
         self.reset()
 
@@ -200,6 +229,7 @@ class FaceCapture:
         """Forget held values and filter state (a new video)."""
         self._last: dict[str, np.ndarray] = {}
         self._last_translation: np.ndarray | None = None
+        self._person = PersonEstimate.new()  # the face learnt from this video so far
         self._identity_sum: np.ndarray | None = None  # refinement: identities fitted so far
         self._identity_frames = 0
         if self._smoothing is not None:
@@ -244,20 +274,29 @@ class FaceCapture:
         values = np.zeros((n, len(self.channel_names)))
         status = {r: np.full(n, "ok", dtype="<U7") for r in REGIONS}
         descriptors = {}
-        # 1–3. descriptors, one network call per model (both eyes in one, the left eye
-        # through the mirror)
-        results = self._run_models(pts)
+        # 1. the head network on the landmarks as seen
         head_camera, head_ran = None, None  # the head's rotation in the camera where it ran
-        for region in REGIONS:
+        d, ok, out = self._run_models(pts, ("head",))["head"]
+        if ok.any():  # relative to the viewing ray → camera
+            ray = viewing_rotation(face_centre(pts[ok], self._centre, self.threshold), intr[ok])
+            head_camera, head_ran = ray @ head_rotation_from_neck1(out[ok]), ok
+        # 2. the head's pose against the person's face (learnt over the video), and the
+        # landmarks with the person's shape taken out: what the other networks read
+        pose = (track(self._person, pts, intr, head_camera, head_ran, self.threshold,
+                      video=self.policy == "hold") if self.person
+                else PersonPose.networks_only(pts, head_camera, head_ran, self._rigid))
+        if head_ran is not None:
+            head_camera = pose.rotation[head_ran]
+            out[head_ran] = neck1_from_head_rotation(head_camera)
+        descriptors["head"] = d.matrix if ok.all() else d.matrix * ok[:, None, None]
+        values[:, self._out_cols["head"]] = out
+        status["head"][~ok] = "missing"
+        # 3. eyes and mouth (both eyes in one call, the left through the mirror)
+        results = self._run_models(pose.points, ("reye", "mouth"))
+        for region in ("reye", "leye", "mouth"):
             d, ok, out = results[region]
             if region == "leye":
                 out *= self._mirror_signs
-            if region == "head" and ok.any():  # relative to the viewing ray → camera
-                ray = viewing_rotation(face_centre(pts[ok], self._centre, self.threshold),
-                                       intr[ok])
-                camera_rotation = ray @ head_rotation_from_neck1(out[ok])
-                out[ok] = neck1_from_head_rotation(camera_rotation)
-                head_camera, head_ran = camera_rotation, ok
             descriptors[region] = d.matrix if ok.all() else d.matrix * ok[:, None, None]
             values[:, self._out_cols[region]] = out
             status[region][~ok] = "missing"
@@ -271,7 +310,7 @@ class FaceCapture:
         head = self._out_cols["head"]
         rotation = self._head_rotation(values[:, head], head_camera, head_ran)
         if self.refine > 0:
-            translation = self._translation(pts, rotation, intr)
+            translation = self._translation(pts, rotation, intr, pose)
             self._refine(pts, values, rotation, translation, intr, status["head"] == "ok")
         # 7. smoothing over time (refined values included), then the head's pose from it
         if self._smoothing is not None:
@@ -280,14 +319,15 @@ class FaceCapture:
             values = self._smoothing.run(values, times)
             rotation = head_rotation_from_neck1(values[:, head])
         if self.refine == 0:  # the refinement fitted its own translation
-            translation = self._translation(pts, rotation, intr)
+            translation = self._translation(pts, rotation, intr, pose)
         # 8. gaze and hip positions
         values[:, [self._col[f"hip_{a}position"] for a in "XYZ"]] = \
             hip_position(rotation, translation)
         gaze_local = eye_directions(self.rig, values[:, self._rig_cols]) @ CAMERA_FROM_BVH.T
         gaze = np.einsum("nij,nkj->nki", rotation, gaze_local)
         return FaceBatch(self.channel_names, values, rotation, translation,
-                         {"right": gaze[:, 0], "left": gaze[:, 1]}, status, descriptors)
+                         {"right": gaze[:, 0], "left": gaze[:, 1]}, status, descriptors,
+                         pose.identity, pose.keyframes)
 
     @staticmethod
     def _head_rotation(neck1: np.ndarray, camera: np.ndarray | None,
@@ -343,16 +383,22 @@ class FaceCapture:
             out[r] = (d, usable[r], o)
         return out
 
-    def _run_models(self, pts: np.ndarray
+    def _run_models(self, pts: np.ndarray, names: Sequence[str]
                     ) -> dict[str, tuple[RegionDescriptor, np.ndarray, np.ndarray]]:
-        """All regions. A small batch takes one eNSRM pass for every region, then the
-        three network calls; on a large batch the three models run side by side in
+        """These models' regions. A small batch takes one eNSRM pass for all of them,
+        then a network call each; on a large batch the models run side by side in
         threads, each with its own regions' pass (numpy and onnxruntime release the GIL),
         so two cores share the work. The descriptors are the same bits either way."""
-        names = ("head", "reye", "mouth")
         if self._pool is None or len(pts) < _PARALLEL_MIN_FRAMES:
             desc = self._descriptors(pts, names)
             parts = [self._run_model(name, desc) for name in names]
+        elif len(names) == 1:  # one model: its frames in halves, side by side
+            name, half = names[0], len(pts) // 2
+            a, b = self._pool.map(
+                lambda part: self._run_model(name, self._descriptors(part, names)),
+                (pts[:half], pts[half:]))
+            parts = [{r: (joined(a[r][0], b[r][0]), np.concatenate([a[r][1], b[r][1]]),
+                          np.concatenate([a[r][2], b[r][2]])) for r in a}]
         else:
             parts = list(self._pool.map(
                 lambda name: self._run_model(name, self._descriptors(pts, (name,))), names))
@@ -458,28 +504,24 @@ class FaceCapture:
             rotation[i], translation[i] = fit.head_rotation, fit.head_translation
             values[i, self._out_cols["head"]] = neck1_from_head_rotation(rotation[i][None])[0]
 
-    def _translation(self, pts: np.ndarray, rotation: np.ndarray, intr: np.ndarray
-                     ) -> np.ndarray:
-        """Least-squares translation of the mean face's rigid points, rotation fixed.
-
-        The head region's points (nose, eye corners, upper jaw line) barely move with
-        expression, so the rest shape serves and no posing is needed per frame.
-        """
-        sub = pts[:, self._rigid]
+    def _translation(self, pts: np.ndarray, rotation: np.ndarray, intr: np.ndarray,
+                     pose: PersonPose) -> np.ndarray:
+        """Least-squares translation of the person's rigid points, rotation fixed, each
+        frame against the shape it was solved with. Frames with under four of them
+        visible keep the previous position."""
+        sub = pts[:, pose.rigid]
         visible = sub[..., 2] >= self.threshold
         pixels = np.where(visible[..., None], sub[..., :2], 0.0)
         enough = visible.sum(axis=1) >= 4
-        if enough.all():  # the common case: no row selection
-            t = solve_translation(self._rigid_model, pixels, visible, rotation, intr)
-        else:
-            t = np.empty((len(pts), 3))
-            if enough.any():
-                t[enough] = solve_translation(self._rigid_model, pixels[enough],
-                                              visible[enough], rotation[enough], intr[enough])
-            last = (DEFAULT_TRANSLATION if self._last_translation is None
-                    else self._last_translation)
-            for i in np.flatnonzero(~enough):  # no face: keep the previous position
-                t[i] = t[i - 1] if i > 0 else last
+        t = np.empty((len(pts), 3))
+        for seg, shape in pose.segments:
+            rows = np.flatnonzero(enough[seg]) + seg.start
+            if len(rows):
+                t[rows] = solve_translation(shape[pose.rigid], pixels[rows], visible[rows],
+                                            rotation[rows], intr[rows])
+        last = DEFAULT_TRANSLATION if self._last_translation is None else self._last_translation
+        for i in np.flatnonzero(~enough):  # no face: keep the previous position
+            t[i] = t[i - 1] if i > 0 else last
         self._last_translation = t[-1].copy()
         return t
 
@@ -499,8 +541,9 @@ def _camera(camera: Camera | Sequence[float] | None, image_size: tuple[float, fl
 
 def reproject(batch: FaceBatch, camera: Camera, rig: Rig | None = None) -> np.ndarray:
     """Pixels (N, 70, 2) of the rig posed by a batch's channels and head pose, with the
-    mean identity (FaceCapture estimates none): what the output says the face looks like,
-    to lay over the detected landmarks."""
+    identity each frame was solved with (the person learnt so far; the mean face where
+    none): what the output says the face looks like, to lay over the detected
+    landmarks."""
     from mocapnet_total.face.identity import identity_basis
     from mocapnet_total.face.sampling import render_faces  # scipy: only when asked for
 
@@ -508,60 +551,8 @@ def reproject(batch: FaceBatch, camera: Camera, rig: Rig | None = None) -> np.nd
     col = {n: i for i, n in enumerate(batch.channel_names)}
     values = batch.values[:, [col[c.name] for c in rig.channels]]
     n = len(batch)
-    identity = np.zeros((n, len(identity_basis().names)))
+    identity = (batch.identity if batch.identity.shape[:1] == (n,)
+                else np.zeros((n, len(identity_basis().names))))
     px, _ = render_faces(rig, values, identity, batch.head_rotation, batch.head_translation,
                          np.broadcast_to(camera.as_array(), (n, 4)))
     return px
-
-
-def gaze_target(result: FaceResult, surface: np.ndarray | tuple) -> dict[str, np.ndarray | None]:
-    """Where each eye's gaze ray meets a plane or a triangle, in camera coordinates.
-
-    ``surface`` is a triangle (3, 3) of camera-frame points in metres, or a plane given
-    as ``(point (3,), normal (3,))``. Rays start at the eyeball centres. Returns per eye
-    the hit point, or None where the ray misses (parallel, behind the eye, or outside
-    the triangle) — the paper's "gaze attention" event is a hit.
-    """
-    rig = load_rig()
-    centres_local = rig.positions[list(rig.eye_centres)]
-    centres = (centres_local - rig.head_origin) @ CAMERA_FROM_BVH.T / 100.0
-    origins = centres @ result.head_rotation.T + result.head_translation
-    s = np.asarray(surface[0] if isinstance(surface, tuple) else surface, dtype=float)
-    if isinstance(surface, tuple):
-        point, normal = s, np.asarray(surface[1], dtype=float)
-        tri = None
-    else:
-        if s.shape != (3, 3):
-            raise InputError(f"a triangle is (3, 3) points, got shape {s.shape}")
-        tri = s
-        point, normal = s[0], np.cross(s[1] - s[0], s[2] - s[0])
-    out: dict[str, np.ndarray | None] = {}
-    for k, side in enumerate(("right", "left")):
-        d = result.gaze[side]
-        denom = float(normal @ d)
-        if abs(denom) < 1e-12:
-            out[side] = None
-            continue
-        t = float(normal @ (point - origins[k])) / denom
-        if t <= 0:
-            out[side] = None
-            continue
-        hit = origins[k] + t * d
-        if tri is not None and not _in_triangle(hit, tri):
-            out[side] = None
-            continue
-        out[side] = hit
-    return out
-
-
-def _in_triangle(p: np.ndarray, tri: np.ndarray) -> bool:
-    """Barycentric test for a point on the triangle's plane."""
-    v0, v1, v2 = tri[1] - tri[0], tri[2] - tri[0], p - tri[0]
-    d00, d01, d11 = v0 @ v0, v0 @ v1, v1 @ v1
-    d20, d21 = v2 @ v0, v2 @ v1
-    den = d00 * d11 - d01 * d01
-    if abs(den) < 1e-18:
-        return False
-    v = (d11 * d20 - d01 * d21) / den
-    w = (d00 * d21 - d01 * d20) / den
-    return v >= 0 and w >= 0 and v + w <= 1

@@ -99,6 +99,13 @@ class RegionDescriptor:
         return flatten(self.matrix)
 
 
+def joined(a: RegionDescriptor, b: RegionDescriptor) -> RegionDescriptor:
+    """One region's descriptors of two runs of frames, end to end."""
+    return RegionDescriptor(a.region, *(np.concatenate([getattr(a, f), getattr(b, f)])
+                                        for f in ("matrix", "visible", "missing_fraction",
+                                                  "aligned", "frame_ok")))
+
+
 def flatten(matrix: np.ndarray) -> np.ndarray:
     """(..., K, K) → (..., K·K), row-major, as the network reads it."""
     m = np.asarray(matrix)

@@ -123,53 +123,61 @@ def hip_position(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
     return target - neck1 - np.einsum("nij,j->ni", world, eyes - neck1)
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    z = np.zeros(v.shape[:-1])
-    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
-                     np.stack([v[..., 2], z, -v[..., 0]], -1),
-                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
-
-
 def refine_pose(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
                 rotation: np.ndarray, translation: np.ndarray, intrinsics: np.ndarray,
-                iterations: int = 4, damping: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+                iterations: int = 3, damping: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
     """A few Gauss-Newton steps of the rigid reprojection error, from a starting pose.
 
     ``model`` (P, 3) head-frame points in metres, ``pixels`` (N, P, 2), ``visible``
-    (N, P), ``rotation`` (N, 3, 3), ``translation`` (N, 3), ``intrinsics`` (N, 4). The
-    update is R ← exp([ω]×)·R, t ← t + δ, with the analytic Jacobian; vectorised over
-    frames. Frames with fewer than four visible points keep their start.
+    (N, P) weights (0 drops a point), ``rotation`` (N, 3, 3), ``translation`` (N, 3),
+    ``intrinsics`` (N, 4). The update is R ← exp([ω]×)·R, t ← t + δ. With X = R p + t,
+    x = X/Z: ∂u/∂X = (fx/Z)(1, 0, −x) and ∂X/∂ω = −[R p]×, so the Jacobian's twelve
+    entries per point are written out (a single frame is called often: live capture);
+    vectorised over frames. Frames with fewer than four visible points keep their start.
     """
     r = rotation.copy()
     t = translation.copy()
     fx, fy, cx, cy = (intrinsics[:, i, None] for i in range(4))
-    w = visible.astype(float)
-    ok = visible.sum(axis=1) >= 4
+    w = np.asarray(visible, dtype=float)
+    ok = (w > 0).sum(axis=1) >= 4
     eye6 = np.eye(6) * damping
+    ju = np.zeros((*w.shape, 6))  # filled in place: np.stack costs more than the maths
+    jv = np.zeros((*w.shape, 6))
     for _ in range(iterations):
         rp = np.einsum("nij,pj->npi", r, model)  # (N, P, 3)
-        x = rp + t[:, None, :]
-        z = np.maximum(x[..., 2], 1e-6)
-        u = fx * x[..., 0] / z + cx
-        v = fy * x[..., 1] / z + cy
-        res = np.concatenate([u - pixels[..., 0], v - pixels[..., 1]], axis=1)  # (N, 2P)
-        du = np.stack([fx / z, np.zeros_like(z), -fx * x[..., 0] / z**2], -1)  # (N, P, 3)
-        dv = np.stack([np.zeros_like(z), fy / z, -fy * x[..., 1] / z**2], -1)
-        dxdw = -_skew(rp)  # (N, P, 3, 3): dX/dω
-        ju = np.concatenate([np.einsum("npk,npkj->npj", du, dxdw), du], -1)  # (N, P, 6)
-        jv = np.concatenate([np.einsum("npk,npkj->npj", dv, dxdw), dv], -1)
-        jac = np.concatenate([ju, jv], axis=1)  # (N, 2P, 6)
-        ww = np.concatenate([w, w], axis=1)
-        jtj = np.einsum("nki,nk,nkj->nij", jac, ww, jac) + eye6
-        jtr = np.einsum("nki,nk,nk->ni", jac, ww, res)
+        rx, ry, rz = rp[..., 0], rp[..., 1], rp[..., 2]
+        iz = 1.0 / np.maximum(rz + t[:, 2, None], 1e-6)
+        xn, yn = (rx + t[:, 0, None]) * iz, (ry + t[:, 1, None]) * iz
+        gu, gv = fx * iz, fy * iz
+        gux, gvy = gu * xn, gv * yn
+        ju[..., 0], ju[..., 1], ju[..., 2] = -gux * ry, gu * rz + gux * rx, -gu * ry
+        ju[..., 3], ju[..., 5] = gu, -gux                              # (N, P, 6)
+        jv[..., 0], jv[..., 1], jv[..., 2] = -gv * rz - gvy * ry, gvy * rx, gv * rx
+        jv[..., 4], jv[..., 5] = gv, -gvy
+        res_u = fx * xn + cx - pixels[..., 0]
+        res_v = fy * yn + cy - pixels[..., 1]
+        wu, wv = ju * w[..., None], jv * w[..., None]
+        jtj = wu.transpose(0, 2, 1) @ ju + wv.transpose(0, 2, 1) @ jv + eye6
+        jtr = (wu * res_u[..., None]).sum(axis=1) + (wv * res_v[..., None]).sum(axis=1)
         step = -np.linalg.solve(jtj, jtr[..., None])[..., 0]
         step[~ok] = 0.0
-        omega, delta = step[:, :3], step[:, 3:]
-        angle = np.linalg.norm(omega, axis=1, keepdims=True)
-        axis = np.divide(omega, angle, out=np.zeros_like(omega), where=angle > 1e-12)
-        k = _skew(axis)
-        s, c = np.sin(angle)[..., None], np.cos(angle)[..., None]
-        exp = np.eye(3) + s * k + (1 - c) * (k @ k)
-        r = exp @ r
-        t = t + delta
+        r = _exp_so3(step[:, :3]) @ r
+        t = t + step[:, 3:]
     return r, t
+
+
+def _exp_so3(omega: np.ndarray) -> np.ndarray:
+    """Rotation matrices (N, 3, 3) of rotation vectors (N, 3) (Rodrigues)."""
+    angle = np.sqrt((omega * omega).sum(axis=1))
+    safe = np.where(angle > 1e-12, angle, 1.0)
+    k = omega / safe[:, None]
+    kk = k[:, :, None] * k[:, None, :] * (1.0 - np.cos(angle))[:, None, None]
+    ks = k * np.sin(angle)[:, None]
+    out = kk + (np.cos(angle)[:, None, None] * np.eye(3))
+    out[:, 0, 1] -= ks[:, 2]
+    out[:, 0, 2] += ks[:, 1]
+    out[:, 1, 0] += ks[:, 2]
+    out[:, 1, 2] -= ks[:, 0]
+    out[:, 2, 0] -= ks[:, 1]
+    out[:, 2, 1] += ks[:, 0]
+    return out

@@ -1,0 +1,229 @@
+"""The person's own face, learnt over a video (issue #15), on face shapes the rig was not
+built from: the oracle is the shape each video was rendered from and its head poses."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mocapnet_total.evaluate.face_landmarker import compare_rotations
+from mocapnet_total.face.capture import FaceCapture
+from mocapnet_total.face.person import (
+    BLOCK,
+    GAUGE,
+    POSE_POINTS,
+    mean_face,
+    similarity_onto,
+    solve_pose,
+    symmetric,
+    to_head_frame,
+)
+from mocapnet_total.face.rig import Rig, align_to_rig, load_rig, rig_with_shape
+from mocapnet_total.face.sampling import VIDEO_CAMERA, SyntheticVideo, synthetic_video
+from mocapnet_total.mediapipe_map import MEDIAPIPE_TO_IBUG68
+
+SIZE = (1280, 720)
+FPS = 30.0
+
+
+def turning_head(t: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Yaw to ±40°, pitch to ±15°, slow sinusoids (benchmarks/unseen_faces.py's)."""
+    f_yaw, f_pitch = rng.uniform(0.05, 0.2, 2)
+    yaw = 40 * np.sin(2 * np.pi * f_yaw * t + rng.uniform(0, 2 * np.pi))
+    pitch = 15 * np.sin(2 * np.pi * f_pitch * t + rng.uniform(0, 2 * np.pi))
+    return pitch, yaw
+
+
+def deformed_face() -> np.ndarray:
+    """A face no prior holds, made without ../shared: the rig's own 68 points with the
+    nose 8 mm longer in depth, the eyes 3 mm further apart and the face 10 % deeper:
+    what the networks' mean face gets wrong on real people (``evaluate rig``)."""
+    p = load_rig().points[:68].copy()
+    nose = list(range(27, 36))
+    p[nose, 2] += 0.8 * (p[nose, 2] - p[nose, 2].min()) / np.ptp(p[nose, 2])
+    p[36:48, 0] += 0.15 * np.sign(p[36:48, 0])
+    p[:, 2] = p[:, 2].mean() + 1.10 * (p[:, 2] - p[:, 2].mean())
+    return p
+
+
+def video_of(points68: np.ndarray, seed: int = 15, frames: int = 300
+             ) -> tuple[SyntheticVideo, Rig]:
+    rig = load_rig()
+    person = rig_with_shape(rig, align_to_rig(points68, rig)[0])
+    v = synthetic_video(np.random.default_rng(seed), frames, noise=0.01, fps=FPS,
+                        head=turning_head, rig=person, identity_range=0.0)
+    return v, person
+
+
+def shape_error_mm(shape: np.ndarray, truth: Rig) -> float:
+    """Mean distance (mm) of the rigid points, after the gauge's similarity."""
+    true = to_head_frame(truth.points, truth)
+    moved = similarity_onto(shape, true, GAUGE)
+    return float(np.linalg.norm(moved[POSE_POINTS] - true[POSE_POINTS], axis=1).mean() * 1e3)
+
+
+@pytest.fixture
+def canonical(shared: Path) -> np.ndarray:
+    """MediaPipe's canonical face (a real shape the rig was not built from), 68 points."""
+    return np.load(shared / "shapes3d" / "canonical_vertices_468x3_cm.npy")[
+        list(MEDIAPIPE_TO_IBUG68)]
+
+
+@pytest.mark.parametrize("face", ["deformed", "canonical"])
+def test_a_video_of_an_unseen_face_recovers_its_shape_and_its_head_pose_improves(
+        face: str, request: pytest.FixtureRequest) -> None:
+    points = deformed_face() if face == "deformed" else request.getfixturevalue("canonical")
+    v, truth = video_of(points)
+    fc = FaceCapture()
+    b = fc.process_batch(v.points, SIZE, VIDEO_CAMERA, np.arange(len(v.points)) / FPS)
+    before = shape_error_mm(mean_face(), truth)
+    after = shape_error_mm(fc._person.shape, truth)
+    assert after < 1.5 and after < 0.35 * before, (before, after)
+    assert b.identity_keyframes[-1] >= 20
+    assert (b.identity_keyframes[:BLOCK] == 0).all()
+    assert np.all(np.diff(b.identity_keyframes) >= 0)
+    # the head pose error falls as frames arrive: the late frames, solved against the
+    # learnt face, against the same frames solved against the mean face (the first
+    # block's way) and against the networks alone. One constant offset is removed: where
+    # another face's head frame sits is a convention (the truth's: a Procrustes of all
+    # 68 points onto the rig; ours: eye corners and nose top), constant over the video.
+    late = slice(60, None)
+    networks = FaceCapture(person=False).process_batch(v.points, SIZE, VIDEO_CAMERA,
+                                                       np.arange(len(v.points)) / FPS)
+    visible = v.points[late, :, 2] >= 0.4
+    against_mean = solve_pose(mean_face(), v.points[late, :, :2], visible,
+                              networks.head_rotation[late],
+                              np.tile(VIDEO_CAMERA, (len(visible), 1)))[0]
+    err, err_mean, err_networks = (
+        compare_rotations(v.rotation[late], r)["mean_deg"]
+        for r in (b.head_rotation[late], against_mean, networks.head_rotation[late]))
+    assert err < 0.75 * err_mean and err < 0.75 * err_networks, (err, err_mean, err_networks)
+    assert err < 1.6
+
+
+def test_reset_forgets_the_person_and_the_same_frames_learn_it_again() -> None:
+    v, _ = video_of(deformed_face(), frames=150)
+    fc = FaceCapture()
+    first = fc.process_batch(v.points, SIZE, VIDEO_CAMERA, np.arange(len(v.points)) / FPS)
+    assert first.identity_keyframes[-1] > 0
+    assert np.abs(first.identity[-1]).max() > 0.1  # not the mean face
+    fc.reset()
+    assert fc._person.shape is mean_face() and fc._person.keyframes == 0
+    again = fc.process_batch(v.points, SIZE, VIDEO_CAMERA, np.arange(len(v.points)) / FPS)
+    assert (again.identity[:BLOCK] == 0).all() and (again.identity_keyframes[:BLOCK] == 0).all()
+    np.testing.assert_array_equal(again.values, first.values)
+    np.testing.assert_array_equal(again.identity, first.identity)
+
+
+def test_the_same_frames_give_the_same_bits_in_any_batch_split() -> None:
+    v, _ = video_of(deformed_face(), seed=3, frames=200)
+    times = np.arange(len(v.points)) / FPS
+    whole = FaceCapture().process_batch(v.points, SIZE, VIDEO_CAMERA, times)
+    fc = FaceCapture()
+    parts, start = [], 0
+    for size in (1, 7, 29, 30, 31, 2, 50, 50):
+        parts.append(fc.process_batch(v.points[start:start + size], SIZE, VIDEO_CAMERA,
+                                      times[start:start + size]))
+        start += size
+    assert start == len(v.points)
+    for field in ("values", "head_rotation", "head_translation", "identity",
+                  "identity_keyframes"):
+        np.testing.assert_array_equal(np.concatenate([getattr(p, field) for p in parts]),
+                                      getattr(whole, field), err_msg=field)
+    single = FaceCapture()
+    for i in range(60):
+        r = single.process(v.points[i], SIZE, VIDEO_CAMERA, times[i])
+    np.testing.assert_array_equal(r.head_rotation, whole.head_rotation[59])
+    np.testing.assert_array_equal(r.identity, whole.identity[59])
+
+
+@pytest.mark.parametrize("region", ["reye", "leye", "mouth"])
+def test_a_masked_region_leaves_the_others_bit_identical_against_a_learnt_face(
+        region: str) -> None:
+    """With the person learnt (their shape taken out of every region's landmarks), a
+    region masked on some frames still leaves the other regions' channels alone."""
+    from mocapnet_total.face.sampling import REGION_POINTS
+
+    v, _ = video_of(deformed_face(), seed=5, frames=150)
+    times = np.arange(len(v.points)) / FPS
+    learn = slice(0, 120)
+    full, part = FaceCapture(), FaceCapture()
+    for fc in (full, part):
+        fc.process_batch(v.points[learn], SIZE, VIDEO_CAMERA, times[learn])
+        assert fc._person.rests_on > 0
+    later = slice(120, 150)  # one block: the estimate does not change within it
+    masked = v.points[later].copy()
+    masked[::2, REGION_POINTS[region], 2] = 0.0
+    a = full.process_batch(v.points[later], SIZE, VIDEO_CAMERA, times[later])
+    b = part.process_batch(masked, SIZE, VIDEO_CAMERA, times[later])
+    assert np.all(b.regions[region][::2] != "ok")
+    for other in {"reye", "leye", "mouth"} - {region}:
+        cols = full._out_cols[other]
+        assert np.all(b.regions[other] == "ok")
+        np.testing.assert_array_equal(b.values[:, cols], a.values[:, cols], err_msg=other)
+
+
+def test_a_still_is_solved_against_the_mean_face_and_learns_nothing() -> None:
+    v, _ = video_of(deformed_face(), frames=90)
+    fc = FaceCapture(policy="neutral")
+    b = fc.process_batch(v.points, SIZE, VIDEO_CAMERA)
+    assert (b.identity == 0).all() and (b.identity_keyframes == 0).all()
+    alone = FaceCapture(policy="neutral", person=False).process_batch(v.points, SIZE,
+                                                                      VIDEO_CAMERA)
+    np.testing.assert_array_equal(b.head_rotation, alone.head_rotation)
+
+
+def test_the_learnt_shape_is_symmetric_and_keeps_the_mean_faces_gauge() -> None:
+    v, _ = video_of(deformed_face(), frames=120)
+    fc = FaceCapture()
+    fc.process_batch(v.points, SIZE, VIDEO_CAMERA, np.arange(len(v.points)) / FPS)
+    shape = fc._person.shape
+    np.testing.assert_allclose(symmetric(shape), shape, atol=1e-12)
+    # its gauge points sit where the mean face's do (to 0.01 mm: symmetry comes after)
+    np.testing.assert_allclose(similarity_onto(shape, mean_face(), GAUGE), shape, atol=1e-5)
+
+
+def test_the_jsonl_carries_the_person_each_frame_was_solved_against(tmp_path: Path) -> None:
+    """capture of a real clip whose head turns (the shipped WolfgangLanger landmarks):
+    the JSONL's frames carry the identity coefficients and their keyframes, the mean
+    face (zeros, 0) until the estimate's first solve, then the learnt one."""
+    import json
+
+    from mocapnet_total.cli import EXIT_OK, main
+    from mocapnet_total.face.identity import identity_basis
+    from mocapnet_total.shipped import samples_dir
+
+    src = str(samples_dir() / "landmarks" / "WolfgangLanger_Pexels.jsonl.gz")
+    out = tmp_path / "o.jsonl"
+    assert main(["capture", src, "--jsonl", str(out), "-q"]) == EXIT_OK
+    rows = [json.loads(line) for line in out.read_text().splitlines()[1:]]
+    identity = [r["identity"] for r in rows]
+    k = len(identity_basis().names)
+    assert all(len(i["coefficients"]) == k for i in identity)
+    keyframes = np.array([i["keyframes"] for i in identity])
+    assert keyframes[0] == 0 and keyframes[-1] >= 20 and np.all(np.diff(keyframes) >= 0)
+    learnt = np.array([i["coefficients"] for i in identity])[keyframes > 0]
+    assert np.abs(learnt).max() > 0.05
+    assert not np.any(np.array([i["coefficients"] for i in identity])[keyframes == 0])
+
+
+def test_a_long_gap_without_a_face_forgets_the_person() -> None:
+    """Someone else may sit down after a long face-free gap: the estimate starts again
+    from the mean face, and a short gap keeps it."""
+    from mocapnet_total.face.person import FORGET_AFTER
+
+    v, _ = video_of(deformed_face(), frames=150)
+    times = np.arange(len(v.points)) / FPS
+    fc = FaceCapture()
+    fc.process_batch(v.points, SIZE, VIDEO_CAMERA, times)
+    learnt = fc._person.shape
+    assert learnt is not mean_face()
+    empty = np.zeros((FORGET_AFTER - 10, 70, 3))
+    fc.process_batch(empty, SIZE, VIDEO_CAMERA, times[-1] + 1 + np.arange(len(empty)) / FPS)
+    assert fc._person.shape is learnt  # a short gap keeps the person
+    fc.process_batch(empty, SIZE, VIDEO_CAMERA, times[-1] + 5 + np.arange(len(empty)) / FPS)
+    assert fc._person.shape is mean_face() and fc._person.keyframes == 0
+    b = fc.process_batch(v.points[:10], SIZE, VIDEO_CAMERA, times[-1] + 10 + times[:10])
+    assert (b.identity_keyframes == 0).all()
