@@ -186,7 +186,8 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
     ctx = SinkContext(arm, bvh_arm, bvh_cols, fc.channel_names,
                       1.0 / source.fps if source.fps > 0 else 1.0 / 30.0, source.fps,
                       source.image_size, source.name,
-                      camera or default_camera(source.image_size), image_every)
+                      camera or default_camera(source.image_size), image_every,
+                      live=source.kind == "webcam")
     summary = Summary(outputs=[str(p) for p in outputs.paths()])
     sinks: list[Sink] = []
     try:
@@ -203,6 +204,8 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
                 summary.frames += len(batch.frames)
                 summary.face_frames += int(np.logical_or.reduce(
                     [ran == "ok" for ran in batch.face.regions.values()]).sum())
+                if source.kind == "webcam":  # live: is the face there, how late is it
+                    bar.set_postfix_str(_live_status(batch), refresh=False)
                 bar.update(len(batch.frames))
                 if on_frames is not None:
                     on_frames(len(batch.frames))
@@ -214,6 +217,16 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
                     sink.path.unlink(missing_ok=True)
         raise
     return summary
+
+
+def _live_status(batch: CaptureBatch) -> str:
+    """The live status line's end: the face found or not, and the last frame's latency
+    from its grab to every sink done (VMC's datagram sent)."""
+    found = any(v[-1] == "ok" for v in batch.face.regions.values())
+    grabbed = batch.frames[-1].grabbed
+    late = "" if grabbed is None else \
+        f", latency {(time.perf_counter() - grabbed) * 1e3:.0f} ms"
+    return f"face {'found' if found else 'not found'}{late}"
 
 
 def _batches(source: FrameSource, parts: tuple[str, ...], fc: FaceCapture, arm: Armature,

@@ -32,6 +32,7 @@ class LineProgress(Generic[T]):
         self.n = 0
         self.start = self.last = time.monotonic()
         self.closed = False
+        self.postfix = ""
 
     def update(self, n: int = 1) -> None:
         self.n += n
@@ -50,10 +51,15 @@ class LineProgress(Generic[T]):
         left = ""
         if self.total and rate > 0 and 0 < self.n < self.total:
             left = f", about {_duration((self.total - self.n) / rate)} left"
-        _line(f"{self.desc}: {done}, {rate:.1f} {self.unit}s/s{left}", self.file)
+        status = f", {self.postfix}" if self.postfix else ""
+        _line(f"{self.desc}: {done}, {rate:.1f} {self.unit}s/s{left}{status}", self.file)
 
     def set_description(self, desc: str) -> None:
         self.desc = desc
+
+    def set_postfix_str(self, text: str = "", refresh: bool = True) -> None:
+        """A status after the rate (tqdm's API): shown on the next line."""
+        self.postfix = text
 
     def refresh(self) -> None:
         """Nothing to redraw: the next line shows the change (tqdm's API, for callers)."""

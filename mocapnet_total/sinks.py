@@ -83,6 +83,7 @@ class SinkContext:
     source_name: str
     camera: Camera
     image_every: int = 1
+    live: bool = False  # a webcam: frames come in real time by themselves
 
 
 class Sink(Protocol):
@@ -176,7 +177,8 @@ class LiveLinkSink:
 class VmcSink:
     """Each frame to avatar apps over the VMC protocol (:mod:`~mocapnet_total.vmc`): the
     hip as root, neck, head and eyes as humanoid bones (forward kinematics of the BVH
-    rows), ARKit's 52 shapes as blendshapes; at the source's pace."""
+    rows), ARKit's 52 shapes as blendshapes; a file at its frames' pace, a webcam as
+    soon as each frame is done."""
 
     path = None
 
@@ -198,6 +200,7 @@ class VmcSink:
         self._sender = VmcSender([parse_target(t) for t in targets], self._shape_names,
                                  bundled)
         self._start: tuple[float, float] | None = None  # (wall clock, frame time) at frame 0
+        self._live = ctx.live
 
     def write(self, batch: CaptureBatch) -> None:
         from mocapnet_total.face.arkit import arkit_coefficients
@@ -214,7 +217,8 @@ class VmcSink:
                                unity_rotation(rotations[:, self._hip])], axis=-1)
         shapes = arkit_coefficients(batch.face.values, self._names)
         for k, frame in enumerate(batch.frames):
-            self._pace(frame.t)
+            if not self._live:  # a live source needs no pacing: holding its frames to
+                self._pace(frame.t)  # their clock only adds latency (bench_live.py)
             self._sender.send(frame.t, root[k], bones[k], shapes[k])
 
     def _pace(self, t: float) -> None:

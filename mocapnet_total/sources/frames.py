@@ -33,6 +33,7 @@ class Frame:
     image: np.ndarray | None = None  # BGR, RGB sources only
     face478: np.ndarray | None = None
     holistic: HolisticResult | None = None  # body and hands, when Holistic ran
+    grabbed: float | None = None  # time.perf_counter() at the read (webcams: latency)
 
 
 @dataclass

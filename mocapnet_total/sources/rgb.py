@@ -8,6 +8,7 @@ OpenCV). Any resolution and aspect ratio: pixels stay pixels.
 from __future__ import annotations
 
 import os
+import time
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -160,6 +161,7 @@ def _video(path: str, kind: str, fps: float | None, holistic: bool) -> FrameSour
                 else "OpenCV cannot open this video (damaged, cut short or not a video?)"
             raise InputError(what, None if kind == "webcam" else path)
         ok, first = cap.read()
+        first_read = time.perf_counter()
     if not ok or first is None or first.size == 0:
         cap.release()
         raise InputError("no frame could be decoded", f"webcam {path}" if kind == "webcam"
@@ -174,14 +176,15 @@ def _video(path: str, kind: str, fps: float | None, holistic: bool) -> FrameSour
         raise
 
     def frames() -> Iterator[Frame]:
-        img, i = first, 0
+        img, i, grabbed = first, 0, first_read
         try:
             while img is not None:
                 ms = cap.get(cv2.CAP_PROP_POS_MSEC)
                 t = ms / 1000.0 if kind == "video" and ms > 0 else i / rate
                 face, f478, res = _face(mesh, img)
-                yield Frame(i, t, face, img, f478, res)
+                yield Frame(i, t, face, img, f478, res, grabbed)
                 ok, img = cap.read()
+                grabbed = time.perf_counter()
                 if not ok:
                     img = None
                 i += 1
