@@ -5,9 +5,11 @@ root, state and time must parse as vmcp's events. Skips where vmcp is not instal
 
 from __future__ import annotations
 
+import faulthandler
 import gzip
 import socket
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +43,15 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.fixture(autouse=True)
+def watchdog() -> Iterator[None]:
+    """A hang (a detector, a socket) kills the run with a traceback after 120 s instead
+    of stalling it: the capture runs in this process, as the monkeypatching needs."""
+    faulthandler.dump_traceback_later(120, exit=True)
+    yield
+    faulthandler.cancel_dump_traceback_later()
+
+
 def test_vmcp_parses_every_frame_we_send_bundled_or_not(tmp_path: Path) -> None:
     """One OSC session for both runs: osc4py3's dispatcher is process-global."""
     events: list[object] = []
@@ -57,12 +68,23 @@ def test_vmcp_parses_every_frame_we_send_bundled_or_not(tmp_path: Path) -> None:
             argv = ["capture", str(_clip(tmp_path / "clip.jsonl")), "--parts", "face",
                     "--vmc", f"127.0.0.1:{port}", "-q"]
             assert main(argv + (["--vmc-unbundled"] if unbundled else [])) == 0
-            deadline = time.monotonic() + 15.0
-            while time.monotonic() < deadline and sum(
-                    isinstance(e, vmcp_events.RelativeTimeEvent) for e in events) < FRAMES:
+            deadline = time.monotonic() + 15.0  # until every frame's every message is in
+            while time.monotonic() < deadline and not _complete(events):
                 osc.run()
                 time.sleep(0.005)
             _check(events)
+
+
+EXPECTED = {"RelativeTimeEvent": FRAMES, "BlendShapeApplyEvent": FRAMES, "StateEvent": FRAMES,
+            "RootTransformEvent": FRAMES, "BlendShapeEvent": 52 * FRAMES,
+            "BoneTransformEvent": 4 * FRAMES}
+"""What a frame's messages make, times the frames (arrival order within a frame is the
+sender's: a count must be waited for by kind, not by the first kind to be complete)."""
+
+
+def _complete(events: list[object]) -> bool:
+    return all(sum(type(e).__name__ == kind for e in events) >= n
+               for kind, n in EXPECTED.items())
 
 
 def _check(events: list[object]) -> None:
