@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import faulthandler
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -19,3 +21,13 @@ def shared() -> Path:
     if not data.is_dir():
         pytest.skip(f"{data} not present")
     return data
+
+
+@pytest.fixture
+def watchdog() -> Iterator[None]:
+    """For tests that run a capture in this process (monkeypatching needs it) and so
+    cannot take a subprocess's timeout: a hang kills the run with a traceback after
+    120 s instead of stalling it."""
+    faulthandler.dump_traceback_later(120, exit=True)
+    yield
+    faulthandler.cancel_dump_traceback_later()

@@ -5,10 +5,8 @@ latency). Needs MediaPipe (the rgb extra) and ../shared's videos."""
 
 from __future__ import annotations
 
-import faulthandler
 import socket
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
@@ -49,13 +47,7 @@ class ReplayCamera:
         pass
 
 
-@pytest.fixture(autouse=True)
-def watchdog() -> Iterator[None]:
-    """A hang (a detector, a socket) kills the run with a traceback after 120 s instead
-    of stalling it: the capture runs in this process, as the monkeypatching needs."""
-    faulthandler.dump_traceback_later(120, exit=True)
-    yield
-    faulthandler.cancel_dump_traceback_later()
+pytestmark = pytest.mark.usefixtures("watchdog")  # a capture runs in-process
 
 
 def test_a_webcam_capture_reports_face_and_latency_and_sends_unpaced(

@@ -5,11 +5,9 @@ root, state and time must parse as vmcp's events. Skips where vmcp is not instal
 
 from __future__ import annotations
 
-import faulthandler
 import gzip
 import socket
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -43,13 +41,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture(autouse=True)
-def watchdog() -> Iterator[None]:
-    """A hang (a detector, a socket) kills the run with a traceback after 120 s instead
-    of stalling it: the capture runs in this process, as the monkeypatching needs."""
-    faulthandler.dump_traceback_later(120, exit=True)
-    yield
-    faulthandler.cancel_dump_traceback_later()
+pytestmark = pytest.mark.usefixtures("watchdog")  # a capture runs in-process
 
 
 def test_vmcp_parses_every_frame_we_send_bundled_or_not(tmp_path: Path) -> None:

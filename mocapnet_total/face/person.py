@@ -33,6 +33,7 @@ import numpy as np
 
 from mocapnet_total.camera import CAMERA_FROM_BVH
 from mocapnet_total.face.head_pose import refine_pose, solve_translation
+from mocapnet_total.face.identity import identity_basis
 from mocapnet_total.face.rig import Rig, load_rig
 from mocapnet_total.landmarks import MIRROR, N_FACE
 
@@ -262,8 +263,6 @@ def identity_coefficients(shape: np.ndarray) -> np.ndarray:
     """The rig's identity coefficients (K,) closest to ``shape`` (least squares over the
     70 points, head-local): the person as the rig's parameters, for the result and the
     JSONL. The triangulated shape itself is what the capture uses."""
-    from mocapnet_total.face.identity import identity_basis
-
     rig = load_rig()
     basis = identity_basis().points.reshape(len(identity_basis().names), -1)
     diff = (from_head_frame(shape, rig) - rig.points).ravel()
@@ -293,7 +292,7 @@ class PersonEstimate:
     @classmethod
     def new(cls) -> PersonEstimate:
         shape = mean_face()
-        return cls(shape, np.zeros(len(_basis_names())), {k: [] for k in _KEYS}, {}, [])
+        return cls(shape, np.zeros(len(identity_basis().names)), {k: [] for k in _KEYS}, {}, [])
 
     @property
     def keyframes(self) -> int:
@@ -306,10 +305,7 @@ class PersonEstimate:
         for i in range(len(pixels)):
             self.faceless = 0 if usable[i] else self.faceless + 1
             if self.faceless >= FORGET_AFTER and self.keyframes:
-                frames = self.frames
-                fresh = PersonEstimate.new()
-                self.__dict__.update(fresh.__dict__)
-                self.frames = frames
+                self._forget()
         self.pending.append((pixels, visible, intrinsics, rotation, usable,
                              np.arange(len(pixels)) + self.frames))
         self.frames += len(pixels)
@@ -317,6 +313,12 @@ class PersonEstimate:
             block = [np.concatenate(parts) for parts in zip(*self.pending, strict=True)]
             self.pending = []
             self._offer(*block)
+
+    def _forget(self) -> None:
+        """Back to the mean face, keyframes and all; the block clock runs on."""
+        self.shape, self.identity = mean_face(), np.zeros_like(self.identity)
+        self.keys, self.bins, self.pending = {k: [] for k in _KEYS}, {}, []
+        self.rests_on = self.faceless = 0
 
     def _offer(self, pixels: np.ndarray, visible: np.ndarray, intrinsics: np.ndarray,
                rotation: np.ndarray, usable: np.ndarray, index: np.ndarray) -> None:
@@ -347,10 +349,6 @@ class PersonEstimate:
 _KEYS = ("pixels", "visible", "intrinsics", "rotation")
 
 
-def _basis_names() -> tuple[str, ...]:
-    from mocapnet_total.face.identity import identity_basis
-
-    return identity_basis().names
 
 
 @dataclass
@@ -375,7 +373,7 @@ class PersonPose:
         if rotation is not None:
             camera_rotation[ran] = rotation
         return cls(camera_rotation, points, [(slice(0, n), mean_face())],
-                   np.zeros((n, len(_basis_names()))), np.zeros(n, dtype=int), rigid)
+                   np.zeros((n, len(identity_basis().names))), np.zeros(n, dtype=int), rigid)
 
 
 AHEAD_BLOCKS = 8
