@@ -3,9 +3,9 @@
 ``mocapnet-total capture`` runs in a subprocess on a long landmark file (the embedded
 WolfgangLanger sample, six times over); once its CSV holds a randomly chosen number of
 frames it is killed with SIGKILL — no Python cleanup, no Frames: patch, no gzip trailer.
-Every output must then load, hold at least one frame, agree with the others on how far
-it got (each sink gets a batch of frames at a time, so the files agree to within the
-batch being written) and hold exactly the values an
+Every output must then load, agree with the others on how far it got (each sink gets a
+batch of frames at a time, so the files agree to within the batch being written; once
+the CSV is past its first batch every file holds a frame) and hold exactly the values an
 uninterrupted capture writes for those frames. The seed is printed (``-s`` shows it) and
 ``MOCAPNET_CRASH_SEED`` replays it.
 """
@@ -117,7 +117,9 @@ def test_sigkill_at_a_random_frame_leaves_loadable_consistent_files(tmp_path: Pa
               "jsonl": got["jsonl"].n_frames, "landmarks": len(got["landmarks"]),
               "arkit": len(got["arkit"][0])}
     print(f"frames on disk after the kill: {counts}")
-    assert min(counts.values()) >= 1 and max(counts.values()) < total
+    assert max(counts.values()) < total
+    # once the CSV is into its second batch, every sink has written its first
+    assert min(counts.values()) >= (1 if counts["csv"] > CHUNK else 0)
     # the sinks take a batch each in turn: at most the batch being written is missing
     assert max(counts.values()) - min(counts.values()) <= CHUNK
     assert counts["csv"] >= target
