@@ -1,7 +1,8 @@
 """The compositor: one loop from any frame source to every sink, a batch at a time.
 
 Per frame, visibility decides what runs: the body and the hands (from an RGB source that
-ran Holistic; from landmark files they stay at the rest pose), and the face regions
+ran Holistic, or a landmark file that kept its output, as ``capture --landmarks`` does;
+from other landmark files they stay at the rest pose), and the face regions
 (FaceCapture's own occlusion rule). The face then overwrites the neck-up channels where
 its regions ran, the hold / neutral policy elsewhere. Frames are never skipped or
 reordered: output frame N is input frame N, with its index and time. Each batch goes to
@@ -187,7 +188,7 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
                       1.0 / source.fps if source.fps > 0 else 1.0 / 30.0, source.fps,
                       source.image_size, source.name,
                       camera or default_camera(source.image_size), image_every,
-                      live=source.kind == "webcam")
+                      live=source.kind == "webcam", holistic=source.holistic)
     summary = Summary(outputs=[str(p) for p in outputs.paths()])
     sinks: list[Sink] = []
     try:
@@ -285,8 +286,9 @@ def parts_armature(arm: Armature, parts: Iterable[str]) -> tuple[Armature, np.nd
 
 def _body_solver(arm: Armature, parts: tuple[str, ...], source: FrameSource,
                  camera: Camera | None) -> tuple[object | None, list[int]]:
-    """The body/hands solver when an RGB source runs Holistic and the parts want it."""
-    if not ({"body", "hands"} & set(parts)) or source.kind == "landmarks":
+    """The body/hands solver when the source's frames carry Holistic's output (an RGB
+    source running it, a landmark file keeping it) and the parts want it."""
+    if not ({"body", "hands"} & set(parts)) or not source.holistic:
         return None, []
     from mocapnet_total.body_bridge.solver import BodySolver, body_channels, hand_channels
 

@@ -84,6 +84,7 @@ class SinkContext:
     camera: Camera
     image_every: int = 1
     live: bool = False  # a webcam: frames come in real time by themselves
+    holistic: bool = False  # frames carry Holistic's body and hands (Frame.holistic)
 
 
 class Sink(Protocol):
@@ -125,19 +126,27 @@ class ChannelSink:
 
 
 class LandmarkSink:
-    """The 70 points (and MediaPipe's 478) per frame, to capture again without a detector."""
+    """The 70 points, MediaPipe's 478 and Holistic's body and hands per frame: all a
+    capture needs to run again without a detector, to the same body."""
 
     def __init__(self, path: Path, ctx: SinkContext) -> None:
         from mocapnet_total.sources import LandmarkWriter
+        from mocapnet_total.sources.sequence import HOLISTIC_PARTS
 
         self.path = path
+        self._body = HOLISTIC_PARTS if ctx.holistic else ()
         self._writer = LandmarkWriter(path, image_size=ctx.image_size, fps=ctx.fps,
-                                      source=ctx.source_name, parts=("face478",))
+                                      source=ctx.source_name,
+                                      parts=("face478", *self._body))
 
     def write(self, batch: CaptureBatch) -> None:
+        from mocapnet_total.sources.jsonl import holistic_parts
+
         for f in batch.frames:
             visible = f.face[:, 2].max() > 0
-            self._writer.write(f.index, f.t, f.face if visible else None, face478=f.face478)
+            body = holistic_parts(f.holistic) if self._body else {}
+            self._writer.write(f.index, f.t, f.face if visible else None, face478=f.face478,
+                               **body)
 
     def close(self) -> None:
         self._writer.close()

@@ -75,29 +75,67 @@ def _clip(src: Path, dst: Path, frames: tuple[int, int]) -> Path:
     return dst
 
 
-def test_a_hand_over_the_face_stops_only_the_regions_it_covers(shared: Path,
-                                                               tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def hand_capture(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The hand clip captured with all three parts: its BVH, JSONL and landmark file."""
+    from conftest import SHARED
+
+    src = SHARED / "data" / "real" / "video" / "WolfgangLanger_Pexels.mp4"
+    if not src.is_file():
+        pytest.skip(f"{src} not present")
+    folder = tmp_path_factory.mktemp("hand")
+    video = _clip(src, folder / "hand.avi", HAND_CLIP)
+    out = {"video": video, "bvh": folder / "w.bvh", "jsonl": folder / "w.jsonl",
+           "landmarks": folder / "w_landmarks.jsonl.gz"}
+    assert main(["capture", str(video), "--parts", "body,hands,face",
+                 "--jsonl", str(out["jsonl"]), "--bvh", str(out["bvh"]),
+                 "--landmarks", str(out["landmarks"]), "-q"]) == EXIT_OK
+    return out
+
+
+def test_a_hand_over_the_face_stops_only_the_regions_it_covers(
+        hand_capture: dict[str, Path]) -> None:
     """The hand in WolfgangLanger covers the mouth; wherever it leaves enough of the left
     eye's own inputs (≤ 15 % missing, root and alignment seen), the left eye keeps running."""
     from mocapnet_total.face.descriptor import ensrm_left_eye
     from mocapnet_total.sources import read_landmarks
 
-    video = _clip(shared / "real" / "video" / "WolfgangLanger_Pexels.mp4",
-                  tmp_path / "hand.avi", HAND_CLIP)
-    out, lm = tmp_path / "w.jsonl", tmp_path / "w_landmarks.jsonl"
-    assert main(["capture", str(video), "--parts", "body,hands,face", "--jsonl", str(out),
-                 "--bvh", str(tmp_path / "w.bvh"), "--landmarks", str(lm), "-q"]) == EXIT_OK
-    regions = _regions(out)
-    assert len(regions) == _decoded_frames(video) == HAND_CLIP[1] - HAND_CLIP[0]
-    left_seen = ensrm_left_eye(read_landmarks(lm).face).usable  # its own inputs suffice
+    regions = _regions(hand_capture["jsonl"])
+    assert len(regions) == _decoded_frames(hand_capture["video"]) == HAND_CLIP[1] - HAND_CLIP[0]
+    left_seen = ensrm_left_eye(read_landmarks(hand_capture["landmarks"]).face).usable
     mouth_stopped = np.array([r["mouth"] != "ok" for r in regions])
     left_ran = np.array([r["leye"] == "ok" for r in regions])
     assert mouth_stopped.sum() > 50  # the hand is over the mouth on many frames
     assert (mouth_stopped & left_seen).sum() >= 30
     assert left_ran[mouth_stopped & left_seen].all()
-    motion = bvh.load(tmp_path / "w.bvh")
+    motion = bvh.load(hand_capture["bvh"])
     assert np.isfinite(motion.frames).all()
     assert np.any(motion.channel("rShldr_Zrotation") != 0)  # the body solver ran
+
+
+def test_the_landmark_file_gives_the_same_bvh_without_the_detector(
+        hand_capture: dict[str, Path], tmp_path: Path) -> None:
+    """capture VIDEO --landmarks L, then capture L: the same BVH, body, fingers and face,
+    within 1e-4 (the file keeps Holistic's pose, world pose and hands, and the video's
+    capture reads its landmarks rounded as the file stores them)."""
+    from mocapnet_total.body_bridge.face_on_body import neck_up_joints
+    from mocapnet_total.sources import read_landmarks
+
+    seq = read_landmarks(hand_capture["landmarks"])
+    assert seq.pose_world is not None and seq.mp_right_hand is not None
+    assert np.isfinite(seq.pose_world).all(axis=(1, 2)).sum() > 150  # the body was seen
+    assert np.isfinite(seq.mp_right_hand).all(axis=(1, 2)).sum() > 50  # and the hand
+    again = tmp_path / "again.bvh"
+    assert main(["capture", str(hand_capture["landmarks"]), "--parts", "body,hands,face",
+                 "--bvh", str(again), "-q"]) == EXIT_OK
+    first, second = bvh.load(hand_capture["bvh"]), bvh.load(again)
+    assert first.channel_names == second.channel_names
+    assert first.frames.shape == second.frames.shape
+    neck_up = set(neck_up_joints(first.armature))
+    body = np.array([n.rsplit("_", 1)[0] not in neck_up for n in first.channel_names])
+    moved = np.abs(first.frames).max(axis=0) > 1.0
+    assert (moved & body).sum() > 20 and (moved & ~body).sum() > 20  # both really moved
+    np.testing.assert_allclose(second.frames, first.frames, rtol=0, atol=1e-4)
 
 
 def test_an_image_without_a_face_is_a_one_line_error(shared: Path, tmp_path: Path,

@@ -102,6 +102,43 @@ def test_face_only_file(tmp_path: Path) -> None:
             w.write(0, 0.0, face)
 
 
+def test_holistic_parts_round_trip_exactly_once_stored(tmp_path: Path) -> None:
+    """Holistic's body and hands, rounded as the file stores them (as_stored), come back
+    bit for bit; a part not seen (NaN) is null in the file and NaN again."""
+    from mocapnet_total.sources.holistic import HolisticResult
+    from mocapnet_total.sources.jsonl import as_stored, holistic_parts, holistic_result
+
+    rng = np.random.default_rng(3)
+    results = []
+    for i in range(4):
+        pose = np.concatenate([rng.uniform(0, 640, (33, 3)), rng.uniform(0, 1, (33, 1))], 1)
+        world = np.concatenate([rng.uniform(-1, 1, (33, 3)), rng.uniform(0, 1, (33, 1))], 1)
+        hand = rng.uniform(0, 640, (21, 3))
+        results.append(as_stored(HolisticResult(
+            pose=pose, pose_world=world, left_hand=None if i % 2 else hand,
+            right_hand=hand + 1 if i != 3 else None)))
+    path = tmp_path / "body.jsonl.gz"
+    parts = ("pose", "pose_world", "mp_left_hand", "mp_right_hand")
+    with LandmarkWriter(path, image_size=(640, 480), parts=parts) as w:
+        for i, r in enumerate(results):
+            w.write(i, None, None, **holistic_parts(r))
+    head = json.loads(gzip.decompress(path.read_bytes()).decode().splitlines()[0])
+    assert head["layout"] == "face70+pose33+pose_world33+mp_left_hand21+mp_right_hand21"
+    seq = read_landmarks(path)
+    assert seq.pose.shape == (4, 33, 4) and seq.mp_left_hand.shape == (4, 21, 3)
+    for i, want in enumerate(results):
+        got = holistic_result({k: getattr(seq, k)[i] for k in parts})
+        for name in ("pose", "pose_world", "left_hand", "right_hand"):
+            a, b = getattr(got, name), getattr(want, name)
+            assert (a is None) == (b is None), (i, name)
+            if a is not None:
+                np.testing.assert_array_equal(a, b)
+    assert np.isnan(seq.mp_left_hand[1]).all() and np.isnan(seq.mp_right_hand[3]).all()
+    # the stored precision: 1e-4 px and 1 µm, no finer
+    np.testing.assert_array_equal(seq.pose[..., :3], np.round(seq.pose[..., :3], 4))
+    np.testing.assert_array_equal(seq.pose_world[..., :3], np.round(seq.pose_world[..., :3], 6))
+
+
 CHILD = """
 import sys
 import numpy as np
@@ -207,6 +244,10 @@ FACE = json.dumps([[1.0, 2.0, 1.0]] * 70)
     (HEAD + '\n{"frame":0,"t":0.0,"face":null}\n{"frame":1,"face":null}', 3, "every frame"),
     (HEAD + '\n{"frame":0,"face":' + FACE.replace("1.0]", "1.5]", 1) + "}", 2,
      "confidences must lie in [0, 1]"),
+    (HEAD.replace('"face70"', '"face70+pose33"') + '\n{"frame":0,"face":null,"pose":'
+     + json.dumps([[1.0, 2.0, 3.0, 1.5]] * 33) + "}", 2, "visibilities must lie in [0, 1]"),
+    (HEAD.replace('"face70"', '"face70+pose33"') + '\n{"frame":0,"face":null,"pose":'
+     + json.dumps([[1.0, 2.0, 3.0]] * 33) + "}", 2, "expected 33 points × 4"),
     (HEAD + "\n\n" + '{"frame":0,"face":null}', 2, "blank line"),
     (HEAD[:40], 1, "cut off"),
 ])

@@ -26,7 +26,8 @@ def add(p: argparse.ArgumentParser) -> Handler:
     p.add_argument("--csv", metavar="OUT", help="face channels per frame, CSV")
     p.add_argument("--jsonl", metavar="OUT", help="face channels, head pose, gaze, regions")
     p.add_argument("--landmarks", metavar="OUT",
-                   help="the 2D landmarks (.jsonl[.gz]), to rerun without the detector")
+                   help="the landmarks (.jsonl[.gz]; with the body and hands where Holistic "
+                        "ran), to capture again without the detector, to the same BVH")
     p.add_argument("--rrd", metavar="OUT", help="Rerun recording")
     p.add_argument("--arkit-csv", metavar="OUT",
                    help="ARKit's 52 blendshapes, head and eye angles per frame, in Live "

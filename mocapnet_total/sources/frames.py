@@ -8,7 +8,7 @@ compositor consumes any of these the same way, so output frame N is input frame 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -52,7 +52,7 @@ class FrameSource(Closing):
     frames: Iterator[Frame]
     count: int | None = None  # when known up front (for the progress bar's ETA)
     kind: str = "landmarks"
-    extra: dict = field(default_factory=dict)
+    holistic: bool = False  # frames carry Holistic's body and hands (Frame.holistic)
     release: Callable[[], None] | None = None  # frees what the source holds; idempotent
 
     def close(self) -> None:

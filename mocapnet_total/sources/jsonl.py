@@ -10,10 +10,18 @@ then one object per frame::
     {"frame": 0, "t": 0.0, "face": [[x, y, c], ... 70] or null, "face478": [[x, y, z], ...]}
 
 ``layout`` lists the parts the frames may carry: always ``face70``, optionally
-``body25``, ``left_hand21``, ``right_hand21``, ``face478``. A frame without a face has
-``"face": null`` and is still written. Pixels are rounded to 0.01 px and confidences to
-0.001 to keep files small. The writer flushes every frame, so a writer killed mid-run
-leaves a file whose complete lines all load; the reader drops a cut-off last line with a
+``body25``, ``left_hand21``, ``right_hand21`` (OpenPose's, ``x, y, confidence``),
+``face478``, and MediaPipe Holistic's body and hands as the body solver reads them:
+``pose33`` (frame key ``pose``: ``x_px, y_px, z, visibility``), ``pose_world33``
+(``pose_world``: metres and visibility), ``mp_left_hand21`` / ``mp_right_hand21``
+(``mp_left_hand`` / ``mp_right_hand``: ``x_px, y_px, z``). A frame without a face has
+``"face": null`` and is still written; so is any part not seen. Pixels are rounded to
+0.01 px and confidences to 0.001 to keep files small, Holistic's parts to 1e-4 px and
+1 µm. A capture from video rounds the 70 points and Holistic's parts at the source
+(:func:`stored`, :func:`as_stored`), so the file holds exactly what the networks and the
+body solver read, and capturing the file again gives the same BVH. The writer flushes
+every frame, so a writer killed mid-run leaves a file whose complete lines all load; the
+reader drops a cut-off last line with a
 :class:`LandmarkFileWarning`.
 """
 
@@ -24,8 +32,9 @@ import json
 import warnings
 import zlib
 from collections.abc import Iterator
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -34,26 +43,89 @@ from mocapnet_total.errors import LandmarkFileError
 from mocapnet_total.landmarks import N_FACE
 from mocapnet_total.sources._checks import PathArg, points_array
 from mocapnet_total.sources.sequence import (
+    HOLISTIC_PARTS,
     N_BODY25,
     N_FACE478,
     N_HAND,
+    N_POSE33,
     LandmarkFileWarning,
     LandmarkSequence,
 )
 from mocapnet_total.textio import count, is_finite_number
 
+if TYPE_CHECKING:
+    from mocapnet_total.sources.holistic import HolisticResult
+
 FORMAT = "mocapnet-total-landmarks"
 VERSION = 1
 
-# frame key -> (layout name, points, decimals of each column)
-PARTS: dict[str, tuple[str, int, tuple[int, int, int]]] = {
-    "face": ("face70", N_FACE, (2, 2, 3)),
-    "body": ("body25", N_BODY25, (2, 2, 3)),
-    "left_hand": ("left_hand21", N_HAND, (2, 2, 3)),
-    "right_hand": ("right_hand21", N_HAND, (2, 2, 3)),
-    "face478": ("face478", N_FACE478, (2, 2, 2)),
+
+@dataclass(frozen=True)
+class Part:
+    """How one frame key is stored."""
+
+    layout: str  # its name in the header's layout
+    points: int
+    decimals: tuple[int, ...]  # per column: as many as a point has numbers
+    confidence: int | None = 2  # the column in [0, 1] (a confidence, a visibility)
+    # not seen: every confidence 0 (OpenPose's parts and the 70 points), else any NaN
+    by_confidence: bool = True
+
+    @property
+    def width(self) -> int:
+        return len(self.decimals)
+
+
+PARTS: dict[str, Part] = {
+    "face": Part("face70", N_FACE, (2, 2, 3)),
+    "body": Part("body25", N_BODY25, (2, 2, 3)),
+    "left_hand": Part("left_hand21", N_HAND, (2, 2, 3)),
+    "right_hand": Part("right_hand21", N_HAND, (2, 2, 3)),
+    "face478": Part("face478", N_FACE478, (2, 2, 2), None, False),
+    "pose": Part("pose33", N_POSE33, (4, 4, 4, 4), 3, False),
+    "pose_world": Part("pose_world33", N_POSE33, (6, 6, 6, 4), 3, False),
+    "mp_left_hand": Part("mp_left_hand21", N_HAND, (4, 4, 4), None, False),
+    "mp_right_hand": Part("mp_right_hand21", N_HAND, (4, 4, 4), None, False),
 }
-_KEY_OF_LAYOUT = {layout: key for key, (layout, _, _) in PARTS.items()}
+_KEY_OF_LAYOUT = {part.layout: key for key, part in PARTS.items()}
+_RESULT_FIELD = dict(zip(HOLISTIC_PARTS, ("pose", "pose_world", "left_hand", "right_hand"),
+                         strict=True))  # frame key -> HolisticResult field
+
+
+def as_stored(result: HolisticResult) -> HolisticResult:
+    """Holistic's body and hands rounded as a landmark file stores them (1e-4 px, 1 µm:
+    far below the detector's own noise). The RGB front end rounds at the source, so a
+    capture from the video and a capture from its ``--landmarks`` file solve the same
+    numbers."""
+    return replace(result, **{
+        name: None if (v := getattr(result, name)) is None else _rounded(v, PARTS[key])
+        for key, name in _RESULT_FIELD.items()})
+
+
+def stored(key: str, points: np.ndarray) -> np.ndarray:
+    """``points`` of frame key ``key`` rounded as the file stores them (see
+    :func:`as_stored`; the RGB front end rounds the 70 points the same way)."""
+    return _rounded(np.asarray(points, dtype=float), PARTS[key])
+
+
+def holistic_result(parts: dict[str, np.ndarray | None]) -> HolisticResult:
+    """A frame's Holistic parts (frame keys, NaN where not seen) as a HolisticResult."""
+    from mocapnet_total.sources.holistic import HolisticResult
+
+    def seen(a: np.ndarray | None) -> np.ndarray | None:
+        return None if a is None or np.isnan(a).any() else a
+
+    return HolisticResult(**{name: seen(parts.get(key)) for key, name in _RESULT_FIELD.items()})
+
+
+def holistic_parts(result: HolisticResult | None) -> dict[str, np.ndarray | None]:
+    """A HolisticResult's body and hands by frame key (None where not found)."""
+    return {key: None if result is None else getattr(result, name)
+            for key, name in _RESULT_FIELD.items()}
+
+
+def _rounded(points: np.ndarray, part: Part) -> np.ndarray:
+    return np.stack([np.round(points[:, k], d) for k, d in enumerate(part.decimals)], axis=1)
 
 
 def is_gzip_path(path: PathArg) -> bool:
@@ -61,31 +133,27 @@ def is_gzip_path(path: PathArg) -> bool:
     return str(path).endswith(".gz")
 
 
-def _round(points: np.ndarray, decimals: tuple[int, int, int]) -> list[list[float]]:
-    cols = [np.round(points[:, k], d) for k, d in enumerate(decimals)]
-    return np.stack(cols, axis=1).tolist()
-
-
 def encode_part(key: str, points: np.ndarray | None) -> list[list[float]] | None:
     """One part of a frame as JSON-ready rounded lists; ``None`` where nothing was seen.
 
     Confidence-carrying parts with every confidence 0 become ``None`` (null), and so does
-    a ``face478`` with any NaN: in both cases the detector saw nothing on that frame.
+    a ``face478`` or a Holistic part with any NaN: in both cases the detector saw nothing
+    on that frame.
     """
     if points is None:
         return None
-    _, n, decimals = PARTS[key]
+    part = PARTS[key]
     points = np.asarray(points, dtype=float)
-    if points.shape != (n, 3):
-        raise ValueError(f"{key} must be ({n}, 3), got {points.shape}")
-    if key == "face478":
-        if np.isnan(points).any():
+    if points.shape != (part.points, part.width):
+        raise ValueError(f"{key} must be ({part.points}, {part.width}), got {points.shape}")
+    if part.by_confidence:
+        if not (points[:, part.confidence] > 0).any():
             return None
-    elif not (points[:, 2] > 0).any():
+    elif np.isnan(points).any():
         return None
     if not np.isfinite(points).all():
         raise ValueError(f"{key} has non-finite values")
-    return _round(points, decimals)
+    return _rounded(points, part).tolist()
 
 
 def header_object(image_size: tuple[int, int], fps: float | None, source: str | None,
@@ -94,7 +162,7 @@ def header_object(image_size: tuple[int, int], fps: float | None, source: str | 
     unknown = set(parts) - set(PARTS)
     if unknown:
         raise ValueError(f"unknown parts {sorted(unknown)}; known: {list(PARTS)}")
-    layout = "+".join(PARTS[k][0] for k in PARTS if k == "face" or k in parts)
+    layout = "+".join(PARTS[k].layout for k in PARTS if k == "face" or k in parts)
     w, h = image_size
     return {"format": FORMAT, "version": VERSION, "image_size": [int(w), int(h)],
             "fps": None if fps is None else float(fps), "source": source, "layout": layout}
@@ -104,7 +172,8 @@ class LandmarkWriter(Closing):
     """Streams frames to a landmark file, one flushed line per frame.
 
     Use as a context manager. ``parts`` are the frame keys besides ``face`` that frames
-    may carry (``"body"``, ``"left_hand"``, ``"right_hand"``, ``"face478"``).
+    may carry (``"body"``, ``"left_hand"``, ``"right_hand"``, ``"face478"``, ``"pose"``,
+    ``"pose_world"``, ``"mp_left_hand"``, ``"mp_right_hand"``).
     """
 
     def __init__(self, path: PathArg, *, image_size: tuple[int, int],
@@ -310,7 +379,7 @@ def _parse_header(line: str, path: Path) -> dict[str, Any]:
     names = layout.split("+") if isinstance(layout, str) else []
     if not names or names[0] != "face70" or any(n not in _KEY_OF_LAYOUT for n in names):
         raise LandmarkFileError(f"layout must be 'face70' plus optional '+' parts from "
-                                f"{[p[0] for p in PARTS.values()][1:]}, got {layout!r}",
+                                f"{[p.layout for p in PARTS.values()][1:]}, got {layout!r}",
                                 path, 1)
     return head
 
@@ -340,9 +409,12 @@ def _parse_frame(line: str, path: Path, lineno: int, keys: tuple[str, ...]
         if values is None:
             parts[key] = None
             continue
-        arr = points_array(values, PARTS[key][1], key, path, lineno)
-        if key != "face478" and ((arr[:, 2] < 0) | (arr[:, 2] > 1)).any():
-            raise LandmarkFileError(f"{key}: confidences must lie in [0, 1]", path, lineno)
+        part = PARTS[key]
+        arr = points_array(values, part.points, key, path, lineno, part.width)
+        c = part.confidence
+        if c is not None and ((arr[:, c] < 0) | (arr[:, c] > 1)).any():
+            what = "confidences" if part.by_confidence else "visibilities"
+            raise LandmarkFileError(f"{key}: {what} must lie in [0, 1]", path, lineno)
         parts[key] = arr
     return frame, t, parts
 
@@ -405,8 +477,8 @@ def parse_landmarks(text: str, path: PathArg = "<jsonl>", *, cut: bool = False,
     n = len(frames)
     arrays: dict[str, np.ndarray] = {}
     for k in keys:
-        fill = np.nan if k == "face478" else 0.0
-        arr = np.full((n, PARTS[k][1], 3), fill)
+        part = PARTS[k]
+        arr = np.full((n, part.points, part.width), 0.0 if part.by_confidence else np.nan)
         for i, a in enumerate(parts[k]):
             if a is not None:
                 arr[i] = a

@@ -14,7 +14,11 @@ import numpy as np
 from mocapnet_total.errors import InputError
 from mocapnet_total.landmarks import occlude_far_points
 from mocapnet_total.sources.frames import Frame, FrameSource, kind_of
-from mocapnet_total.sources.sequence import LandmarkFileWarning, LandmarkSequence
+from mocapnet_total.sources.sequence import (
+    HOLISTIC_PARTS,
+    LandmarkFileWarning,
+    LandmarkSequence,
+)
 from mocapnet_total.textio import count
 
 __all__ = ["open_source"]
@@ -42,7 +46,7 @@ def _landmark_source(path: str, image_size: tuple[int, int] | None,
     """Landmark files as frames. The project's JSONL streams block by block (flat memory
     however long the file); the other formats are read whole."""
     from mocapnet_total.sources import read_sequence
-    from mocapnet_total.sources.jsonl import count_frame_lines, iter_landmarks
+    from mocapnet_total.sources.jsonl import count_frame_lines, holistic_result, iter_landmarks
 
     if Path(path).name.lower().endswith((".jsonl", ".jsonl.gz")):
         blocks = iter_landmarks(path)
@@ -64,9 +68,12 @@ def _landmark_source(path: str, image_size: tuple[int, int] | None,
             face = _occlude_far(path, seq, far_seen)
             times = (seq.timestamps if seq.timestamps is not None
                      else (start + np.arange(len(seq))) / rate)
+            body = [k for k in HOLISTIC_PARTS if getattr(seq, k) is not None]
             for i in range(len(seq)):
                 f478 = None if seq.face478 is None else seq.face478[i]
-                yield Frame(int(seq.frames[i]), float(times[i]), face[i], None, f478)
+                res = holistic_result({k: getattr(seq, k)[i] for k in body}) \
+                    if body else None
+                yield Frame(int(seq.frames[i]), float(times[i]), face[i], None, f478, res)
             start += len(seq)
         if far_seen["points"] > far_seen["warned"]:
             n, nf = far_seen["points"], far_seen["frames"]
@@ -75,7 +82,8 @@ def _landmark_source(path: str, image_size: tuple[int, int] | None,
                           "treated as occluded", LandmarkFileWarning, stacklevel=2)
 
     return FrameSource(Path(path).name, first.image_size, rate, frames(),
-                       len(first) if count is None else count)
+                       len(first) if count is None else count,
+                       holistic=first.pose_world is not None)
 
 
 def _occlude_far(path: str, seq: LandmarkSequence, seen: dict[str, int]) -> np.ndarray:

@@ -81,15 +81,21 @@ def _tracker(static: bool, holistic: bool) -> FaceMesh478 | Holistic:
 
 def _face(mesh: FaceMesh478 | Holistic, bgr: np.ndarray
           ) -> tuple[np.ndarray, np.ndarray | None, HolisticResult | None]:
+    """The frame's 70 points, 478 points and Holistic result, rounded as ``--landmarks``
+    stores them (0.01 px, far below the detector's noise), so that a capture of that file
+    gives the same BVH as this one."""
+    from mocapnet_total.sources.jsonl import as_stored, stored
+
     out = mesh(bgr)
     if out is None:
         return empty_face(), None, None
     if not isinstance(out, np.ndarray):  # Holistic: hand-covered face points occluded
         from mocapnet_total.sources.holistic import face_parts
 
+        out = as_stored(out)
         face, pts = face_parts(out)
-        return face, pts, out
-    return face478_to_face70(out), out, None
+        return stored("face", face), pts, out
+    return stored("face", face478_to_face70(out)), out, None
 
 
 def open_rgb(path: str, kind: str, fps: float | None = None,
@@ -136,7 +142,7 @@ def open_rgb(path: str, kind: str, fps: float | None = None,
             mesh.close()
 
     return FrameSource(Path(path).name, (w, h), fps or 1.0, frames(), len(files), kind,
-                       release=mesh.close)
+                       holistic, release=mesh.close)
 
 
 def _read_image(path: Path) -> np.ndarray:
@@ -200,4 +206,4 @@ def _video(path: str, kind: str, fps: float | None, holistic: bool) -> FrameSour
         mesh.close()
 
     return FrameSource(Path(path).name if kind == "video" else f"webcam {path}", (w, h), rate,
-                       frames(), count or None, kind, release=release)
+                       frames(), count or None, kind, holistic, release=release)

@@ -17,20 +17,32 @@ from mocapnet_total.landmarks import N_FACE
 N_BODY25 = 25
 N_HAND = 21
 N_FACE478 = 478
+N_POSE33 = 33
 
+HOLISTIC_PARTS = ("pose", "pose_world", "mp_left_hand", "mp_right_hand")
+"""MediaPipe Holistic's body and hands as the sequence keeps them (see
+:class:`~mocapnet_total.sources.holistic.HolisticResult`, whose fields they are, without
+the ``mp_`` of the hands: it tells them from OpenPose's hands, whose third column is a
+confidence)."""
 
-_PER_FRAME = ("face", "timestamps", "frames", "body", "left_hand", "right_hand", "face478")
+_PER_FRAME = ("face", "timestamps", "frames", "body", "left_hand", "right_hand", "face478",
+              *HOLISTIC_PARTS)
+# part -> (points, numbers per point)
+_SHAPES = {"body": (N_BODY25, 3), "left_hand": (N_HAND, 3), "right_hand": (N_HAND, 3),
+           "face478": (N_FACE478, 3), "pose": (N_POSE33, 4), "pose_world": (N_POSE33, 4),
+           "mp_left_hand": (N_HAND, 3), "mp_right_hand": (N_HAND, 3)}
 
 
 class LandmarkFileWarning(InputWarning):
     """A landmark file was readable but not whole (e.g. a writer killed mid-line)."""
 
 
-def _check_part(name: str, arr: np.ndarray | None, frames: int, points: int) -> None:
+def _check_part(name: str, arr: np.ndarray | None, frames: int, points: int,
+                width: int = 3) -> None:
     if arr is None:
         return
-    if arr.shape != (frames, points, 3):
-        raise ValueError(f"{name} must be ({frames}, {points}, 3), got {arr.shape}")
+    if arr.shape != (frames, points, width):
+        raise ValueError(f"{name} must be ({frames}, {points}, {width}), got {arr.shape}")
 
 
 @dataclass(eq=False)
@@ -42,8 +54,12 @@ class LandmarkSequence:
     (frames are never skipped). ``body`` is OpenPose BODY_25 ``(F, 25, 3)``, the hands
     ``(F, 21, 3)``, same ``(x, y, confidence)`` meaning. ``face478`` is MediaPipe's mesh
     ``(F, 478, 3)`` as ``(x_px, y_px, z)`` with ``z`` on the x scale (MediaPipe's ``z``
-    times the image width), NaN on frames without a face. ``frames`` are the source's
-    frame numbers; ``timestamps`` seconds, or ``None`` where the source has no clock.
+    times the image width), NaN on frames without a face. ``pose`` / ``pose_world``
+    ``(F, 33, 4)`` and ``mp_left_hand`` / ``mp_right_hand`` ``(F, 21, 3)`` are MediaPipe
+    Holistic's body and hands in the units of
+    :class:`~mocapnet_total.sources.holistic.HolisticResult`, NaN where not found: what
+    the body solver reads. ``frames`` are the source's frame numbers; ``timestamps``
+    seconds, or ``None`` where the source has no clock.
     """
 
     face: np.ndarray
@@ -54,6 +70,10 @@ class LandmarkSequence:
     left_hand: np.ndarray | None = None
     right_hand: np.ndarray | None = None
     face478: np.ndarray | None = None
+    pose: np.ndarray | None = None
+    pose_world: np.ndarray | None = None
+    mp_left_hand: np.ndarray | None = None
+    mp_right_hand: np.ndarray | None = None
     fps: float | None = None
     source: str | None = None
 
@@ -73,13 +93,12 @@ class LandmarkSequence:
             self.timestamps = np.asarray(self.timestamps, dtype=float)
             if self.timestamps.shape != (n,):
                 raise ValueError(f"timestamps must be ({n},), got {self.timestamps.shape}")
-        for name, points in (("body", N_BODY25), ("left_hand", N_HAND),
-                             ("right_hand", N_HAND), ("face478", N_FACE478)):
+        for name, (points, width) in _SHAPES.items():
             arr = getattr(self, name)
             if arr is not None:
                 arr = np.asarray(arr, dtype=float)
                 setattr(self, name, arr)
-            _check_part(name, arr, n, points)
+            _check_part(name, arr, n, points, width)
 
     def __len__(self) -> int:
         return len(self.face)
