@@ -188,7 +188,8 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
                       1.0 / source.fps if source.fps > 0 else 1.0 / 30.0, source.fps,
                       source.image_size, source.name,
                       camera or default_camera(source.image_size), image_every,
-                      live=source.kind == "webcam", holistic=source.holistic)
+                      live=source.kind == "webcam", holistic=source.holistic,
+                      parts=tuple(parts))
     summary = Summary(outputs=[str(p) for p in outputs.paths()])
     sinks: list[Sink] = []
     try:

@@ -85,6 +85,7 @@ class SinkContext:
     image_every: int = 1
     live: bool = False  # a webcam: frames come in real time by themselves
     holistic: bool = False  # frames carry Holistic's body and hands (Frame.holistic)
+    parts: tuple[str, ...] = ("body", "hands", "face")  # what the capture solves
 
 
 class Sink(Protocol):
@@ -185,9 +186,9 @@ class LiveLinkSink:
 
 class VmcSink:
     """Each frame to avatar apps over the VMC protocol (:mod:`~mocapnet_total.vmc`): the
-    hip as root, neck, head and eyes as humanoid bones (forward kinematics of the BVH
-    rows), ARKit's 52 shapes as blendshapes; a file at its frames' pace, a webcam as
-    soon as each frame is done."""
+    humanoid bones the capture's parts move (forward kinematics of the BVH rows), ARKit's
+    52 shapes as blendshapes; a file at its frames' pace, a webcam as soon as each frame
+    is done."""
 
     path = None
 
@@ -195,35 +196,30 @@ class VmcSink:
                  ) -> None:
         from mocapnet_total.face.arkit import ARKIT_NAMES
         from mocapnet_total.live_link import shape_columns
-        from mocapnet_total.vmc import BONES, VmcSender, parse_target
+        from mocapnet_total.vmc import BONES, VmcSender, bones_for, parse_target
 
+        self._bones = bones_for(ctx.parts)
         # forward kinematics of the joints the bones need (and their ancestors) only:
-        # 8 joints, not the whole armature's 165
-        arm = ctx.armature.subset(j for _, joint, parent in BONES for j in (joint, parent))
+        # 8 joints for the face, not the whole armature's 165
+        joint_of = {b.name: b.joint for b in BONES}
+        arm = ctx.armature.subset([b.joint for b in self._bones]
+                                  + [joint_of[b.parent] for b in self._bones if b.parent])
         self._arm, self._names = arm, list(ctx.face_channels)
         self._cols = np.array([ctx.armature.channel_index(c) for c in arm.channel_names])
         self._shape_names = shape_columns(ARKIT_NAMES)
-        self._joints = [(arm.joint_index(j), arm.joint_index(p)) for _, j, p in BONES]
-        self._hip = arm.joint_index("hip")
-        self._offsets = np.array([arm.offsets[j] for j, _ in self._joints])
+        rest = ctx.armature.rest_positions()  # the hip's height over the lowest joint
+        self._hip_height = float(rest[ctx.armature.joint_index("hip"), 1] - rest[:, 1].min())
         self._sender = VmcSender([parse_target(t) for t in targets], self._shape_names,
-                                 bundled)
+                                 [b.name for b in self._bones], bundled)
         self._start: tuple[float, float] | None = None  # (wall clock, frame time) at frame 0
         self._live = ctx.live
 
     def write(self, batch: CaptureBatch) -> None:
         from mocapnet_total.face.arkit import arkit_coefficients
-        from mocapnet_total.vmc import unity_position, unity_rotation
+        from mocapnet_total.vmc import humanoid_pose
 
-        positions, rotations = self._arm.forward_kinematics(batch.rows[:, self._cols],
-                                                            return_rotations=True)
-        joint, parent = (np.array(c) for c in zip(*self._joints, strict=True))
-        local = np.einsum("nbji,nbjk->nbik", rotations[:, parent], rotations[:, joint])
-        bones = np.concatenate([np.broadcast_to(unity_position(self._offsets),
-                                                (len(local), len(joint), 3)),
-                                unity_rotation(local)], axis=-1)
-        root = np.concatenate([unity_position(positions[:, self._hip]),
-                               unity_rotation(rotations[:, self._hip])], axis=-1)
+        root, bones = humanoid_pose(self._arm, batch.rows[:, self._cols], self._bones,
+                                    self._hip_height)
         shapes = arkit_coefficients(batch.face.values, self._names)
         for k, frame in enumerate(batch.frames):
             if not self._live:  # a live source needs no pacing: holding its frames to

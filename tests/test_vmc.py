@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pythonosc.dispatcher import Dispatcher
-from pythonosc.osc_server import ThreadingOSCUDPServer
+from pythonosc.osc_server import BlockingOSCUDPServer
 from scipy.spatial.transform import Rotation
 
 from mocapnet_total import bvh
@@ -34,14 +34,16 @@ def _clip(path: Path) -> Path:
 
 
 class Receiver:
-    """python-osc's UDP server in a thread, keeping every message in arrival order."""
+    """python-osc's blocking UDP server in a thread, keeping every message in arrival order
+    (one datagram at a time: its threading server handles each in a thread of its own,
+    and two bundles close together could interleave their messages)."""
 
     def __init__(self) -> None:
         self.messages: list[tuple[str, tuple]] = []
         dispatcher = Dispatcher()
         dispatcher.set_default_handler(lambda address, *args: self.messages.append(
             (address, args)))
-        self.server = ThreadingOSCUDPServer(("127.0.0.1", 0), dispatcher)
+        self.server = BlockingOSCUDPServer(("127.0.0.1", 0), dispatcher)
         self.port = self.server.server_address[1]
         self.thread = threading.Thread(target=self.server.serve_forever, daemon=True)
         self.thread.start()
@@ -150,11 +152,13 @@ def test_the_fast_encoder_gives_python_oscs_own_bytes() -> None:
 
     rng = np.random.default_rng(3)
     names = shape_columns(ARKIT_NAMES)
+    bone_names = [b.name for b in BONES]
     root, bones, shapes = rng.normal(size=7), rng.normal(size=(len(BONES), 7)), rng.random(52)
-    encoder = FrameEncoder(names)
+    encoder = FrameEncoder(names, bone_names)
     fast = encoder.messages(1.25, root, bones, shapes)
     bundle = OscBundleBuilder(IMMEDIATELY)
-    for k, (address, args) in enumerate(frame_messages(1.25, root, bones, shapes, names)):
+    for k, (address, args) in enumerate(frame_messages(1.25, root, bones, shapes, names,
+                                                       bone_names)):
         m = OscMessageBuilder(address)
         for a in args:
             m.add_arg(a, "s" if isinstance(a, str) else "i" if isinstance(a, int) else "f")
@@ -163,3 +167,105 @@ def test_the_fast_encoder_gives_python_oscs_own_bytes() -> None:
         bundle.add_content(built)
     assert len(fast) == k + 1
     assert encoder.bundle(fast) == bundle.build().dgram
+
+
+def _body_landmarks(path: Path, frames: int = FRAMES) -> Path:
+    """A landmark file with Holistic's body and hands from known random poses of the
+    armature (body_bridge.synthetic, as the body solver's own tests use) and no face."""
+    from mocapnet_total.body_bridge.synthetic import random_body_pose, synthetic_landmarks
+    from mocapnet_total.sources import LandmarkSequence, write_landmarks
+
+    rng = np.random.default_rng(11)
+    arm = bvh.default_armature()
+    rows = random_body_pose(frames, rng, arm)
+    rows[:, arm.channel_index("hip_Zposition")] = -250.0  # in front of the camera
+    lm = synthetic_landmarks(rows, arm)
+    write_landmarks(path, LandmarkSequence(
+        face=np.zeros((frames, 70, 3)), image_size=(1280, 720),
+        timestamps=np.arange(frames) / 30.0, fps=30.0, pose=lm["pose"],
+        pose_world=lm["pose_world"], mp_left_hand=lm["left_hand"],
+        mp_right_hand=lm["right_hand"]))
+    return path
+
+
+def _frames_of(messages: list[tuple[str, tuple]]) -> list[list[tuple[str, tuple]]]:
+    frames, current = [], []
+    for address, args in messages:
+        current.append((address, args))
+        if address == "/VMC/Ext/Blend/Apply":
+            frames.append(current)
+            current = []
+    return frames
+
+
+@pytest.mark.parametrize("parts", ["body,hands,face", "hands"])
+def test_the_body_and_fingers_compose_to_the_bvhs_world_pose(
+        tmp_path: Path, receiver: Receiver, parts: str) -> None:
+    """With the body, every humanoid bone goes out; composing Root ∘ Hips ∘ … ∘ bone as
+    a receiver does gives each joint's world position and rotation in the written BVH
+    (forward kinematics, Unity's axes); the root stands at the feet, unrotated."""
+    from mocapnet_total.vmc import BONES, bones_for, unity_position
+
+    out = tmp_path / "o.bvh"
+    src = _body_landmarks(tmp_path / "body.jsonl.gz")
+    assert main(["capture", str(src), "--parts", parts, "--bvh", str(out),
+                 "--vmc", f"127.0.0.1:{receiver.port}", "-q"]) == 0
+    receiver.wait_for("/VMC/Ext/Blend/Apply", FRAMES)
+    frames = _frames_of(receiver.messages)
+    assert len(frames) == FRAMES
+    sent = bones_for(parts.split(","))
+    names = {b.name for b in sent}
+    if parts == "hands":
+        assert "LeftIndexDistal" in names and "LeftUpperArm" not in names
+    else:
+        assert len(names) == len(BONES) == 55 - 4  # Unity's 55 less UpperChest, Jaw, 2 toes
+        assert {"Hips", "Spine", "LeftUpperArm", "RightLittleDistal", "LeftFoot"} <= names
+
+    motion = bvh.load(out)
+    arm = bvh.default_armature()
+    rows = np.zeros((FRAMES, arm.n_channels))
+    rows[:, [arm.channel_index(c) for c in motion.channel_names]] = motion.frames
+    pos, rot = arm.forward_kinematics(rows, return_rotations=True)
+    joint_of = {b.name: b.joint for b in BONES}
+    mirror = np.diag([-1.0, 1.0, 1.0])
+    moved = 0.0
+    for k, frame in enumerate(frames):
+        got = {args[0]: np.array(args[1:]) for a, args in frame if a == "/VMC/Ext/Bone/Pos"}
+        assert set(got) == names
+        root = next(np.array(args[1:]) for a, args in frame if a == "/VMC/Ext/Root/Pos")
+        world = {None: (root[:3], Rotation.from_quat(root[3:]))}
+        for b in sent:  # parents first; a parent not sent is where the BVH has it
+            p_pos, p_rot = world[b.parent] if b.parent in world else (
+                unity_position(pos[k, arm.joint_index(joint_of[b.parent])]),
+                Rotation.from_matrix(mirror @ rot[k, arm.joint_index(joint_of[b.parent])]
+                                     @ mirror))
+            pose = got[b.name]
+            assert np.linalg.norm(pose[3:]) == pytest.approx(1.0, abs=1e-5)
+            world[b.name] = (p_pos + p_rot.apply(pose[:3]), p_rot * Rotation.from_quat(pose[3:]))
+            j = arm.joint_index(b.joint)
+            np.testing.assert_allclose(world[b.name][0], unity_position(pos[k, j]), atol=1e-5)
+            want = Rotation.from_matrix(mirror @ rot[k, j] @ mirror)
+            assert np.degrees((world[b.name][1].inv() * want).magnitude()) < 0.01, b.name
+            moved = max(moved, np.degrees(want.magnitude()))
+        if "Hips" in names:
+            assert root[3:6] == pytest.approx([0.0, 0.0, 0.0], abs=1e-6)  # unrotated
+    assert moved > 30.0  # the bones really turn
+
+
+def test_the_finger_bones_follow_the_body_solvers_finger_chains() -> None:
+    """Unity's Proximal / Intermediate / Distal of each finger are the three phalanx joints
+    the body solver swings onto MediaPipe's landmarks (the metacarpal folds into the
+    proximal bone), on the subject's own side."""
+    from mocapnet_total.body_bridge.solver import FINGER_CHAINS
+    from mocapnet_total.vmc import BONES
+
+    joint_of = {b.name: b.joint for b in BONES}
+    unity = {"thumb": "Thumb", "index": "Index", "middle": "Middle", "ring": "Ring",
+             "pinky": "Little"}
+    for finger, chain in FINGER_CHAINS.items():
+        for side, s in (("Left", "l"), ("Right", "r")):
+            want = [j.format(s=s) for j, _, _ in chain[-3:]]
+            got = [joint_of[f"{side}{unity[finger]}{seg}"]
+                   for seg in ("Proximal", "Intermediate", "Distal")]
+            assert got == want, (finger, side)
+    assert joint_of["LeftUpperArm"] == "lShldr" and joint_of["RightUpperLeg"] == "rThigh"
