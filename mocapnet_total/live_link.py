@@ -1,7 +1,9 @@
 """Unreal Live Link Face's CSV layout, for the ARKit coefficients of a capture.
 
 One header line, ``Timecode,BlendShapeCount,`` the 52 ARKit shapes (capitalised, in
-Live Link Face's order), then ``HeadYaw,HeadPitch,HeadRoll`` and both eyes' yaw, pitch
+Live Link Face's order, :data:`SHAPES`: it lists ``JawRight`` before ``JawLeft`` and
+``MouthRight`` before ``MouthLeft``, unlike ARKit's own list, and readers that go by
+position rely on it), then ``HeadYaw,HeadPitch,HeadRoll`` and both eyes' yaw, pitch
 and roll; one row per frame. ``BlendShapeCount`` is 61 (52 shapes + 9 angles), as the
 app writes it. Timecode is ``HH:MM:SS:FF.mmm``: the frame's time, ``FF`` the frame in
 its second at the capture's rate, ``.mmm`` the sub-frame part in thousandths (a
@@ -23,8 +25,23 @@ import numpy as np
 from mocapnet_total.closing import Closing
 from mocapnet_total.errors import InputError
 
-__all__ = ["ANGLES", "LiveLinkWriter", "columns", "read_live_link", "shape_columns",
-           "timecode"]
+__all__ = ["ANGLES", "SHAPES", "LiveLinkWriter", "columns", "read_live_link",
+           "shape_columns", "timecode"]
+
+SHAPES = (
+    "EyeBlinkLeft", "EyeLookDownLeft", "EyeLookInLeft", "EyeLookOutLeft", "EyeLookUpLeft",
+    "EyeSquintLeft", "EyeWideLeft", "EyeBlinkRight", "EyeLookDownRight", "EyeLookInRight",
+    "EyeLookOutRight", "EyeLookUpRight", "EyeSquintRight", "EyeWideRight", "JawForward",
+    "JawRight", "JawLeft", "JawOpen", "MouthClose", "MouthFunnel", "MouthPucker",
+    "MouthRight", "MouthLeft", "MouthSmileLeft", "MouthSmileRight", "MouthFrownLeft",
+    "MouthFrownRight", "MouthDimpleLeft", "MouthDimpleRight", "MouthStretchLeft",
+    "MouthStretchRight", "MouthRollLower", "MouthRollUpper", "MouthShrugLower",
+    "MouthShrugUpper", "MouthPressLeft", "MouthPressRight", "MouthLowerDownLeft",
+    "MouthLowerDownRight", "MouthUpperUpLeft", "MouthUpperUpRight", "BrowDownLeft",
+    "BrowDownRight", "BrowInnerUp", "BrowOuterUpLeft", "BrowOuterUpRight", "CheekPuff",
+    "CheekSquintLeft", "CheekSquintRight", "NoseSneerLeft", "NoseSneerRight", "TongueOut",
+)
+"""The 52 shape columns in the order Live Link Face writes them."""
 
 ANGLES = ("HeadYaw", "HeadPitch", "HeadRoll", "LeftEyeYaw", "LeftEyePitch", "LeftEyeRoll",
           "RightEyeYaw", "RightEyePitch", "RightEyeRoll")
@@ -35,9 +52,9 @@ def shape_columns(arkit_names: Sequence[str]) -> list[str]:
     return [n[0].upper() + n[1:] for n in arkit_names]
 
 
-def columns(arkit_names: Sequence[str]) -> list[str]:
-    """The header's columns for ``arkit_names`` (52 in the standard layout)."""
-    return ["Timecode", "BlendShapeCount", *shape_columns(arkit_names), *ANGLES]
+def columns() -> list[str]:
+    """The header's columns."""
+    return ["Timecode", "BlendShapeCount", *SHAPES, *ANGLES]
 
 
 def timecode(t: float, fps: float) -> str:
@@ -58,19 +75,24 @@ def timecode(t: float, fps: float) -> str:
 
 
 class LiveLinkWriter(Closing):
-    """Streams rows of the layout above; :meth:`write_block` takes a batch of frames."""
+    """Streams rows of the layout above; :meth:`write_block` takes a batch of frames whose
+    shapes come in ``arkit_names``' order (the 52 names, any order, any capitalisation)."""
 
     def __init__(self, path: str | Path, arkit_names: Sequence[str], fps: float) -> None:
+        given = shape_columns(arkit_names)
+        if sorted(given) != sorted(SHAPES):
+            raise ValueError(f"arkit_names must be ARKit's 52, got {len(given)}")
         self.path, self.fps = Path(path), fps
-        self._count = len(arkit_names) + len(ANGLES)
+        self._order = [given.index(n) for n in SHAPES]
+        self._count = len(SHAPES) + len(ANGLES)
         self._file: IO[str] = open(self.path, "w", encoding="utf-8", newline="")
-        self._file.write(",".join(columns(arkit_names)) + "\n")
+        self._file.write(",".join(columns()) + "\n")
         self._file.flush()
 
     def write_block(self, times: Sequence[float], shapes: np.ndarray, angles: np.ndarray
                     ) -> None:
         """``shapes`` (N, 52) in [0, 1], ``angles`` (N, 9) radians, one row per time."""
-        values = np.round(np.c_[shapes, angles], 6).tolist()
+        values = np.round(np.c_[np.asarray(shapes)[:, self._order], angles], 6).tolist()
         self._file.write("".join(
             f"{timecode(t, self.fps)},{self._count},{','.join(map(repr, row))}\n"
             for t, row in zip(times, values, strict=True)))

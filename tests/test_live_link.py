@@ -17,11 +17,13 @@ REPO = Path(__file__).resolve().parents[1]
 SAMPLE = REPO / "samples" / "landmarks" / "single_face.jsonl.gz"  # 72 frames at 30 fps
 
 # Live Link Face's columns after Timecode and BlendShapeCount: ARKit's 52 shapes
-# (capitalised, its order) and then the nine head and eye angles.
+# (capitalised, the app's order: JawRight before JawLeft, MouthRight before MouthLeft, as
+# the headers of its CSV exports that other projects read show) and then the nine head
+# and eye angles.
 PUBLISHED = ("EyeBlinkLeft EyeLookDownLeft EyeLookInLeft EyeLookOutLeft EyeLookUpLeft "
              "EyeSquintLeft EyeWideLeft EyeBlinkRight EyeLookDownRight EyeLookInRight "
-             "EyeLookOutRight EyeLookUpRight EyeSquintRight EyeWideRight JawForward JawLeft "
-             "JawRight JawOpen MouthClose MouthFunnel MouthPucker MouthLeft MouthRight "
+             "EyeLookOutRight EyeLookUpRight EyeSquintRight EyeWideRight JawForward JawRight "
+             "JawLeft JawOpen MouthClose MouthFunnel MouthPucker MouthRight MouthLeft "
              "MouthSmileLeft MouthSmileRight MouthFrownLeft MouthFrownRight MouthDimpleLeft "
              "MouthDimpleRight MouthStretchLeft MouthStretchRight MouthRollLower MouthRollUpper "
              "MouthShrugLower MouthShrugUpper MouthPressLeft MouthPressRight MouthLowerDownLeft "
@@ -54,7 +56,15 @@ def test_the_file_has_live_link_faces_columns_and_one_row_per_frame(tmp_path: Pa
         np.testing.assert_allclose(values[:, 52 + ANGLES.index(angle)],
                                    np.radians(ch.values[:, col[channel]]), atol=1e-6)
     assert not values[:, 52 + ANGLES.index("LeftEyeRoll")].any()
-    assert len(ARKIT_NAMES) == 52
+    # each shape column holds its own shape, by name, whatever the two orders
+    from mocapnet_total.face.arkit import arkit_coefficients
+
+    want = arkit_coefficients(ch.values, ch.names)
+    for k, name in enumerate(ARKIT_NAMES):
+        np.testing.assert_allclose(values[:, names.index(name[0].upper() + name[1:])],
+                                   want[:, k], atol=1e-6, err_msg=name)
+    jaw = [names.index(n) for n in ("JawLeft", "JawRight")]
+    assert names.index("JawRight") < names.index("JawLeft") and values[:, jaw].any()
 
 
 def test_the_arkit_csv_needs_the_face_part(tmp_path: Path) -> None:

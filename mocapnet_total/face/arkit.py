@@ -36,7 +36,8 @@ ARKIT_NAMES: tuple[str, ...] = (
     "browDownRight", "browInnerUp", "browOuterUpLeft", "browOuterUpRight", "cheekPuff",
     "cheekSquintLeft", "cheekSquintRight", "noseSneerLeft", "noseSneerRight", "tongueOut",
 )
-"""ARKit's ``ARFaceAnchor.BlendShapeLocation`` names in Live Link Face's order."""
+"""ARKit's ``ARFaceAnchor.BlendShapeLocation`` names, in ARKit's order (Live Link Face's
+CSV swaps the jaw and the mouth left/right pairs: :data:`~mocapnet_total.live_link.SHAPES`)."""
 
 # The features of each shape: "+c" is max(c, 0), "-c" is max(-c, 0), c in degrees, with
 # the sign conventions of docs/face-channels.md ("+" of each channel's "moves" column).
