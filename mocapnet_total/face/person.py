@@ -46,6 +46,13 @@ the eye corners and the top of the nose, the best-detected points. Aligning on t
 alone, a learnt nose or mouth does not turn the frame."""
 CONTOUR = np.array([0, 1, 2, 3, 13, 14, 15, 16])
 """The jaw line above the mouth: moved by no expression, triangulated too."""
+MEAN_FACE_POINTS = np.concatenate([POSE_POINTS, CONTOUR])
+"""What the head is solved on while the person's face is still the mean face (before
+the keyframes span :data:`MIN_SPREAD_DEG`, and for good on a near-still clip): the jaw
+line as well steadies it. Against Face Landmarker on the shared clips this took the two
+near-still ones from 2.9° to 1.8–1.9° (solvePnP 1.9–2.0°) and the turning one from 3.6°
+to 3.5°; once the face is learnt, the learnt jaw line made the yaw swing 1.4× as far,
+so the learnt face is solved on :data:`POSE_POINTS` alone."""
 _NOSE_BASE = [31, 32, 33, 34, 35]
 ANCHORS: dict[tuple[int, ...], tuple[int, ...]] = {
     (17, 18, 19, 20, 21, 37, 38, 40, 41, 68): (36, 39),      # right brow, lids, pupil
@@ -177,15 +184,16 @@ def anchored(shape: np.ndarray, mean: np.ndarray) -> np.ndarray:
 
 def solve_pose(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
                rotation: np.ndarray, intrinsics: np.ndarray,
-               iterations: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+               iterations: int | None = None, points: np.ndarray = POSE_POINTS
+               ) -> tuple[np.ndarray, np.ndarray]:
     """Head rotations and translations of frames (N, 70, 2) against ``shape`` (70, 3),
     from starting rotations (the head network's): translation in closed form, then
-    Gauss–Newton on :data:`POSE_POINTS`. Frames with under four of them keep theirs.
+    Gauss–Newton on ``points``. Frames with under four of them keep theirs.
 
     (The mouth corners, added at half weight, halve a real still's disagreement with
     Face Landmarker but double a talking person's: they move.)"""
-    model = shape[POSE_POINTS]
-    px, vis = pixels[:, POSE_POINTS], visible[:, POSE_POINTS]
+    model = shape[points]
+    px, vis = pixels[:, points], visible[:, points]
     t = solve_translation(model, px, vis, rotation, intrinsics)
     return refine_pose(model, px, vis, rotation, t, intrinsics,
                        iterations=POSE_ITERATIONS if iterations is None else iterations)
@@ -390,9 +398,9 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
     :data:`BLOCK` frames (counted since ``reset()``) is solved against the estimate the
     blocks before it gave (the mean face at first); a finished block offers its frames
     as keyframes. Not ``video`` (stills): the head network's rotation stands and nothing
-    is learnt; on single faces of every shape (the synthetic held-out set) it beats
-    Gauss–Newton against the mean face, 3.8° against 7.5°.
-    """
+    is learnt; on single faces of every shape (the synthetic held-out set) it beat
+    Gauss–Newton against the mean face on the nose and eye corners, 3.8° against 7.5°.
+    While the shape is the mean face, the head is solved on :data:`MEAN_FACE_POINTS`."""
     n = len(pts)
     camera_rotation = np.repeat(np.eye(3)[None], n, axis=0)
     if rotation is not None:
@@ -413,8 +421,9 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
         stop = min(n, first + AHEAD_BLOCKS * BLOCK) if video else n
         rows = np.flatnonzero(usable[first:stop]) + first
         if len(rows) and video:
-            camera_rotation[rows] = solve_pose(shape, pts[rows, :, :2], visible[rows],
-                                               seed[rows], intr[rows])[0]
+            camera_rotation[rows] = solve_pose(
+                shape, pts[rows, :, :2], visible[rows], seed[rows], intr[rows],
+                points=POSE_POINTS if rests else MEAN_FACE_POINTS)[0]
         end = stop
         if video:
             end = first
