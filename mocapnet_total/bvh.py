@@ -425,15 +425,25 @@ def _to_floats(rows: list[tuple[int, list[str]]], width: int, where: str,
 
 def _format_rows(frames: NDArray[np.float64]) -> str:
     """MOTION lines for ``frames``: each value as :func:`format_number` writes it, but a
-    whole block at once. ``repr`` of a list formats every float in C; ".0" is then cut
-    before each separator (shortest-repr text never ends in 0 after the point otherwise),
-    and where most values are exactly 0 (a face on the body, the body at rest) those are
-    made ints first, so they skip float formatting. Byte-identical to the value-by-value
-    form (tested)."""
-    if not len(frames):
-        return ""
+    whole block at once, every float formatted by ``repr`` in C, then ".0" cut before
+    each separator (shortest-repr text never ends in 0 after the point otherwise).
+    Byte-identical to the value-by-value form (tested).
+
+    Where many columns are +0 on every row of the block (the body at rest under a face,
+    92 % of the 498 columns on face rows), one ``%`` of a row template with those as a
+    literal "0" formats only the others: 3.3× the speed of the list's ``repr`` there.
+    Otherwise ``repr`` of the block's list, which is 15 % faster than the template on
+    dense rows; where most values are exactly 0 those are made ints first, so they skip
+    float formatting."""
+    if not frames.size:
+        return "\n" * len(frames)
     zero = (frames == 0) & ~np.signbit(frames)  # -0.0 stays a float: it prints "-0"
-    if zero.size and zero.mean() > _MOSTLY_ZERO:
+    still = zero.all(axis=0)
+    if still.mean() > _MOSTLY_ZERO:
+        row = " ".join(["0" if s else "%r" for s in still.tolist()]) + "\n"
+        text = (row * len(frames)) % tuple(frames[:, ~still].ravel().tolist())
+        return text.replace(".0 ", " ").replace(".0\n", "\n")
+    if zero.mean() > _MOSTLY_ZERO:
         values = frames.astype(object)
         values[zero] = 0
         rows = values.tolist()
@@ -443,7 +453,7 @@ def _format_rows(frames: NDArray[np.float64]) -> str:
     return text[2:-2].replace("], [", "\n").replace(", ", " ") + "\n"
 
 
-_MOSTLY_ZERO = 0.25  # above this share of exact zeros the int detour pays (measured)
+_MOSTLY_ZERO = 0.25  # above this share of exact zeros (or still columns) a detour pays
 
 
 def format_header(armature: Armature) -> str:

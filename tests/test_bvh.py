@@ -499,17 +499,23 @@ def _value_by_value(frames: np.ndarray) -> str:
     return "".join(" ".join(map(format_number, row)) + "\n" for row in frames.tolist())
 
 
-@pytest.mark.parametrize("zeros", [0.0, 0.5, 0.95])
-def test_block_formatting_is_byte_identical_to_value_by_value(zeros: float) -> None:
+@pytest.mark.parametrize(("zeros", "still"), [(0.0, 0), (0.5, 0), (0.95, 0), (0.0, 30)])
+def test_block_formatting_is_byte_identical_to_value_by_value(zeros: float,
+                                                              still: int) -> None:
     """The writer formats whole blocks (fast); the bytes are those of formatting each
-    value alone, on awkward values too, whether the rows are mostly zero or not."""
+    value alone, on awkward values too, whether the rows are mostly zero or not, or
+    ``still`` of the 40 columns are 0 on every row (the template path)."""
     rng = np.random.default_rng(7)
     frames = rng.normal(0, 30, (64, 40)) * 10.0 ** rng.integers(-8, 9, (64, 40))
     frames[rng.random(frames.shape) < zeros] = 0.0
+    frames[2:, rng.permutation(40)[:still]] = 0.0
     awkward = [0.0, -0.0, 1.0, -1.0, 10.0, 100.0, 0.1, 2.5, 1e16, 1e22, 1e-05, 1e-7,
                5e-324, 1.5e300, -123456789.0, 0.30000000000000004]
     frames[0, :len(awkward)] = awkward
     frames[1, -len(awkward):] = awkward[::-1]
+    frames[2:, 3] = frames[2:, -3] = 0.0  # whole columns of zeros, +0 and -0
+    frames[:, 20], frames[:, 21] = 0.0, -0.0
     assert bvh._format_rows(frames) == _value_by_value(frames)
+    assert bvh._format_rows(frames[2:]) == _value_by_value(frames[2:])
     for part in (frames[:1], frames[:0], frames[:3, :0]):  # one row, no rows, no channels
         assert bvh._format_rows(part) == _value_by_value(part)
