@@ -1,26 +1,20 @@
-"""Reading and writing BVH files, including a streaming writer for live capture.
+"""Reading and writing BVH files; the writing itself, the streaming writer for live
+capture included, is :mod:`mocapnet_total.bvh_writer` (re-exported here).
 
 The reader mirrors the file losslessly (each joint keeps its own channel order and its
 End Site) and reports malformed input as :class:`~mocapnet_total.errors.BvhError` with
-file, line and problem; it never loops on truncated input. The writer formats numbers
-with Python's shortest round-trip representation, so load → save → load is exact.
-
-:class:`BvhWriter` writes the header with a fixed-width ``Frames:`` field, appends and
-flushes each frame as it is produced and patches the count in place on close: a capture
-killed midway leaves a file whose written frames all load (with a
-:class:`BvhFrameCountWarning`).
+file, line and problem; it never loops on truncated input. A file killed midway by the
+streaming writer loads its written frames (with a :class:`BvhFrameCountWarning`).
 """
 
 from __future__ import annotations
 
-import os
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import BinaryIO
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from mocapnet_total.armature import (
     CHANNEL_TYPES,
@@ -28,7 +22,13 @@ from mocapnet_total.armature import (
     Joint,
     default_armature,
 )
-from mocapnet_total.closing import Closing
+from mocapnet_total.bvh_writer import (
+    BvhWriter,
+    check_frame_time,
+    check_frames,
+    format_header,
+    format_rows,
+)
 from mocapnet_total.errors import BvhError, InputWarning
 from mocapnet_total.textio import StrPath, finite_floats, format_number, read_bytes
 
@@ -45,8 +45,6 @@ __all__ = [
 ]
 
 
-# Width of the Frames: field the streaming writer reserves (patched in place on close).
-_COUNT_WIDTH = 12
 _KEYWORDS = frozenset({"ROOT", "JOINT", "End", "OFFSET", "CHANNELS", "{", "}", "MOTION"})
 
 
@@ -420,174 +418,17 @@ def _to_floats(rows: list[tuple[int, list[str]]], width: int, where: str,
 
 
 # --------------------------------------------------------------------------------------
-# Writing
+# Writing whole files (the text itself: bvh_writer)
 # --------------------------------------------------------------------------------------
-
-def _format_rows(frames: NDArray[np.float64]) -> str:
-    """MOTION lines for ``frames``: each value as :func:`format_number` writes it, but a
-    whole block at once, every float formatted by ``repr`` in C, then ".0" cut before
-    each separator (shortest-repr text never ends in 0 after the point otherwise).
-    Byte-identical to the value-by-value form (tested).
-
-    Where many columns are +0 on every row of the block (the body at rest under a face,
-    92 % of the 498 columns on face rows), one ``%`` of a row template with those as a
-    literal "0" formats only the others: 3.3× the speed of the list's ``repr`` there.
-    Otherwise ``repr`` of the block's list, which is 15 % faster than the template on
-    dense rows; where most values are exactly 0 those are made ints first, so they skip
-    float formatting."""
-    if not frames.size:
-        return "\n" * len(frames)
-    zero = (frames == 0) & ~np.signbit(frames)  # -0.0 stays a float: it prints "-0"
-    still = zero.all(axis=0)
-    if still.mean() > _MOSTLY_ZERO:
-        row = " ".join(["0" if s else "%r" for s in still.tolist()]) + "\n"
-        text = (row * len(frames)) % tuple(frames[:, ~still].ravel().tolist())
-        return text.replace(".0 ", " ").replace(".0\n", "\n")
-    if zero.mean() > _MOSTLY_ZERO:
-        values = frames.astype(object)
-        values[zero] = 0
-        rows = values.tolist()
-    else:
-        rows = frames.tolist()
-    text = repr(rows).replace(".0,", ",").replace(".0]", "]")
-    return text[2:-2].replace("], [", "\n").replace(", ", " ") + "\n"
-
-
-_MOSTLY_ZERO = 0.25  # above this share of exact zeros (or still columns) a detour pays
-
-
-def format_header(armature: Armature) -> str:
-    """The HIERARCHY section (up to but not including MOTION), each joint as listed."""
-    out: list[str] = ["HIERARCHY\n"]
-    open_joints: list[Joint] = []  # the chain of blocks still open, root first
-
-    def close_block() -> None:
-        joint = open_joints.pop()
-        pad = "  " * len(open_joints)
-        if joint.end_site is not None:
-            end = " ".join(map(format_number, joint.end_site))
-            out.append(f"{pad}  End Site\n{pad}  {{\n{pad}    OFFSET {end}\n{pad}  }}\n")
-        out.append(f"{pad}}}\n")
-
-    # Joints are in depth-first order (Armature checks it), so a stack nests them.
-    for joint in armature.joints:
-        while open_joints and open_joints[-1].name != joint.parent:
-            close_block()
-        pad = "  " * len(open_joints)
-        out.append(f"{pad}{'ROOT' if joint.parent is None else 'JOINT'} {joint.name}\n"
-                   f"{pad}{{\n"
-                   f"{pad}  OFFSET {' '.join(map(format_number, joint.offset))}\n"
-                   f"{pad}  CHANNELS {len(joint.channels)}"
-                   f"{''.join(' ' + c for c in joint.channels)}\n")
-        open_joints.append(joint)
-    while open_joints:
-        close_block()
-    return "".join(out)
-
-
-def _check_frames(frames: ArrayLike, armature: Armature) -> NDArray[np.float64]:
-    values = np.asarray(frames, dtype=np.float64)
-    if values.ndim == 1:
-        values = values[None]
-    if values.ndim != 2 or values.shape[1] != armature.n_channels:
-        raise ValueError(f"frames of shape {np.shape(frames)} do not fit an armature with "
-                         f"{armature.n_channels} channels")
-    if not np.isfinite(values).all():
-        raise ValueError("frames hold NaN or infinite values, which BVH cannot carry")
-    return values
-
-
-def _check_frame_time(frame_time: float) -> float:
-    t = float(frame_time)
-    if not np.isfinite(t) or t < 0:
-        raise ValueError(f"frame time must be a non-negative number, got {frame_time}")
-    return t
-
 
 def dumps(motion: Motion) -> str:
     """The whole BVH file as text."""
-    frames = _check_frames(motion.frames, motion.armature)
+    frames = check_frames(motion.frames, motion.armature)
     return (format_header(motion.armature) + "MOTION\n" + f"Frames: {len(frames)}\n"
-            + f"Frame Time: {format_number(_check_frame_time(motion.frame_time))}\n"
-            + _format_rows(frames))
+            + f"Frame Time: {format_number(check_frame_time(motion.frame_time))}\n"
+            + format_rows(frames))
 
 
 def save(path: StrPath, motion: Motion) -> None:
     """Write ``motion`` to ``path`` (numbers round-trip exactly through :func:`load`)."""
     Path(path).write_bytes(dumps(motion).encode("utf-8"))
-
-
-class BvhWriter(Closing):
-    """Write a BVH file frame by frame, flushing each so a killed capture stays loadable.
-
-    Use as a context manager::
-
-        with BvhWriter("out.bvh", default_armature(), 0.04) as w:
-            for frame in frames:
-                w.write(frame)
-
-    ``fsync=True`` also forces each write to disk (survives power loss, costs speed).
-    """
-
-    def __init__(self, path: StrPath, armature: Armature, frame_time: float, *,
-                 fsync: bool = False) -> None:
-        self.path = Path(path)
-        self.armature = armature
-        self.frame_time = _check_frame_time(frame_time)
-        self.frames_written = 0
-        self._fsync = fsync
-        self._file: BinaryIO | None = None
-        head = (format_header(armature) + "MOTION\nFrames: ").encode("utf-8")
-        self._count_at = len(head)
-        tail = f"\nFrame Time: {format_number(self.frame_time)}\n".encode()
-        self._file = open(self.path, "wb")  # closed in close()
-        try:
-            self._file.write(head + self._count_field(0) + tail)
-            self._flush()
-        except BaseException:
-            self._file.close()
-            self._file = None
-            raise
-
-    @staticmethod
-    def _count_field(count: int) -> bytes:
-        return f"{count:<{_COUNT_WIDTH}d}".encode()
-
-    @property
-    def closed(self) -> bool:
-        """Whether :meth:`close` has run."""
-        return self._file is None
-
-    def write(self, frames: ArrayLike) -> None:
-        """Append one frame (n_channels,) or several (F, n_channels), then flush."""
-        if self._file is None:
-            raise ValueError(f"BvhWriter for {self.path} is closed")
-        values = _check_frames(frames, self.armature)
-        if not len(values):
-            return
-        self._file.write(_format_rows(values).encode("ascii"))
-        self._flush()
-        self.frames_written += len(values)
-
-    def _flush(self) -> None:
-        assert self._file is not None
-        self._file.flush()
-        if self._fsync:
-            os.fsync(self._file.fileno())
-
-    def close(self) -> None:
-        """Patch the Frames: count in place and close the file (safe to call twice)."""
-        if self._file is None:
-            return
-        f, self._file = self._file, None
-        try:
-            field = self._count_field(self.frames_written)
-            if len(field) == _COUNT_WIDTH:  # a count wider than the field stays at 0
-                f.seek(self._count_at)
-                f.write(field)
-                f.flush()
-                if self._fsync:
-                    os.fsync(f.fileno())
-        finally:
-            f.close()
-

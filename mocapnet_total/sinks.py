@@ -46,6 +46,7 @@ class Outputs:
     arkit_csv: Path | None = None  # ARKit's 52 coefficients in Live Link Face's CSV layout
     vmc: tuple[str, ...] = ()  # VMC protocol receivers, "HOST:PORT" each
     vmc_bundled: bool = True  # one OSC bundle a frame (False: a datagram per message)
+    bvh_person: bool = False  # the BVH's face offsets are the person's (--armature person)
     force: bool = False
     spawn: bool = False  # the recording also goes to a freshly started Rerun viewer
     connect: str | None = None  # …and/or to a running one, at this gRPC URL
@@ -97,16 +98,34 @@ class Sink(Protocol):
 
 
 class BvhSink:
-    """The BVH on the armature of the parts asked for, written per batch."""
+    """The BVH on the armature of the parts asked for, written per batch. ``person``:
+    the face joints' OFFSETs become the person's face as learnt by the end of the
+    capture (``IdentityBasis.offsets_for`` of the last frame's identity), patched into
+    the header at close."""
 
-    def __init__(self, path: Path, ctx: SinkContext) -> None:
+    def __init__(self, path: Path, ctx: SinkContext, person: bool = False) -> None:
+        from mocapnet_total.face.rig import load_rig
+
         self.path, self._cols = path, ctx.bvh_columns
-        self._writer = BvhWriter(path, ctx.bvh_armature, ctx.frame_time)
+        rig = load_rig()
+        face = [n for n, p in zip(rig.joint_names, rig.parents, strict=True)
+                if p >= 0 and n in ctx.bvh_armature.joint_names] if person else []
+        self._identity: np.ndarray | None = None
+        self._writer = BvhWriter(path, ctx.bvh_armature, ctx.frame_time, patchable=face)
+        self._face = face
 
     def write(self, batch: CaptureBatch) -> None:
         self._writer.write(batch.rows[:, self._cols])
+        if self._face and len(batch.face.identity):
+            self._identity = batch.face.identity[-1]
 
     def close(self) -> None:
+        if self._face and self._identity is not None:
+            from mocapnet_total.face.identity import identity_basis
+            from mocapnet_total.face.rig import load_rig
+
+            offsets = identity_basis().offsets_for(self._identity, load_rig())
+            self._writer.set_offsets({n: offsets[n] for n in self._face})
         self._writer.close()
 
 
@@ -268,7 +287,7 @@ def open_sinks(outputs: Outputs, ctx: SinkContext, opened: list[Sink]) -> None:
     if outputs.recording:
         opened.append(RerunSink(outputs.rrd, ctx, outputs.spawn, outputs.connect))
     if outputs.bvh:
-        opened.append(BvhSink(outputs.bvh, ctx))
+        opened.append(BvhSink(outputs.bvh, ctx, outputs.bvh_person))
     for path in (outputs.csv, outputs.jsonl):
         if path:
             opened.append(ChannelSink(path, ctx))

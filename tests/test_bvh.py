@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from mocapnet_total import bvh
+from mocapnet_total import bvh, bvh_writer
 from mocapnet_total.armature import CHANNEL_TYPES, Armature, ChannelNotFoundError, Joint
 from mocapnet_total.bvh import BvhFrameCountWarning, BvhWriter, Motion
 from mocapnet_total.errors import BvhError
@@ -515,7 +515,39 @@ def test_block_formatting_is_byte_identical_to_value_by_value(zeros: float,
     frames[1, -len(awkward):] = awkward[::-1]
     frames[2:, 3] = frames[2:, -3] = 0.0  # whole columns of zeros, +0 and -0
     frames[:, 20], frames[:, 21] = 0.0, -0.0
-    assert bvh._format_rows(frames) == _value_by_value(frames)
-    assert bvh._format_rows(frames[2:]) == _value_by_value(frames[2:])
+    assert bvh_writer.format_rows(frames) == _value_by_value(frames)
+    assert bvh_writer.format_rows(frames[2:]) == _value_by_value(frames[2:])
     for part in (frames[:1], frames[:0], frames[:3, :0]):  # one row, no rows, no channels
-        assert bvh._format_rows(part) == _value_by_value(part)
+        assert bvh_writer.format_rows(part) == _value_by_value(part)
+
+
+def test_patchable_offsets_are_filled_in_at_close_and_a_killed_file_keeps_the_old(
+        tmp_path: Path) -> None:
+    """BvhWriter(patchable=...): fixed-width OFFSET fields, overwritten in place at close;
+    a copy taken before close (a killed capture) loads with the armature's offsets, and
+    the motion is the same either way."""
+    arm = bvh.default_armature()
+    joints = ["jaw", "eye.l", "oris01"]
+    frames = np.random.default_rng(2).normal(0, 5, (4, arm.n_channels))
+    out = tmp_path / "p.bvh"
+    w = bvh.BvhWriter(out, arm, 1 / 30, patchable=joints)
+    w.write(frames)
+    shift = np.array([0.25, -1.5, 0.125])
+    new = {j: arm.offsets[arm.joint_index(j)] + shift for j in joints}
+    w.set_offsets(new)
+    killed = tmp_path / "killed.bvh"
+    killed.write_bytes(out.read_bytes())
+    w.close()
+    with pytest.warns(bvh.BvhFrameCountWarning):
+        before = bvh.load(killed)
+    after = bvh.load(out)
+    np.testing.assert_array_equal(before.armature.offsets, arm.offsets)
+    np.testing.assert_array_equal(after.frames, before.frames)
+    for j in joints:
+        np.testing.assert_allclose(after.armature.offsets[arm.joint_index(j)], new[j],
+                                   atol=1e-6)
+    others = [k for k, n in enumerate(arm.joint_names) if n not in joints]
+    np.testing.assert_array_equal(after.armature.offsets[others], arm.offsets[others])
+    with bvh.BvhWriter(tmp_path / "q.bvh", arm, 1 / 30) as plain:
+        with pytest.raises(ValueError, match="not opened as patchable"):
+            plain.set_offsets({"jaw": (0, 0, 0)})

@@ -227,3 +227,63 @@ def test_a_long_gap_without_a_face_forgets_the_person() -> None:
     assert fc._person.shape is mean_face() and fc._person.keyframes == 0
     b = fc.process_batch(v.points[:10], SIZE, VIDEO_CAMERA, times[-1] + 10 + times[:10])
     assert (b.identity_keyframes == 0).all()
+
+
+def _similarity_error(p: np.ndarray, q: np.ndarray) -> float:
+    """Mean distance (cm) of points ``p`` to ``q`` after the best similarity of ``p``
+    onto ``q``: one camera cannot see a face's size, only its proportions."""
+    a, b = p - p.mean(axis=0), q - q.mean(axis=0)
+    u, s, vt = np.linalg.svd(a.T @ b)
+    d = np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))])
+    scale = float((s * np.diag(d)).sum() / (a ** 2).sum())
+    return float(np.linalg.norm(scale * a @ (u @ d @ vt) - b, axis=1).mean())
+
+
+def test_armature_person_writes_the_learnt_face_into_the_bvh_header(tmp_path: Path) -> None:
+    """capture --armature person: the BVH's face joints sit where the person's identity
+    puts them (forward kinematics of the header against the identity basis, exactly),
+    the motion rows are the default capture's, and on videos of identities drawn from
+    the basis those joints come nearer the truth than MocapNET's (after a similarity)."""
+    from mocapnet_total import bvh
+    from mocapnet_total.cli import EXIT_OK, main
+    from mocapnet_total.face.identity import identity_basis
+    from mocapnet_total.sources import LandmarkSequence, write_landmarks
+
+    rig, basis = load_rig(), identity_basis()
+    errors = {"mocapnet": [], "person": []}
+    for seed in (3, 4, 5, 6, 7):  # every seed tried; the learnt face lost on one (5)
+        v = synthetic_video(np.random.default_rng(seed), 300, noise=0.01, fps=FPS,
+                            head=turning_head, identity_range=1.0)
+        src = tmp_path / f"v{seed}.jsonl"
+        write_landmarks(src, LandmarkSequence(face=v.points, image_size=SIZE, fps=FPS,
+                                              timestamps=np.arange(300) / FPS))
+        cam = ",".join(map(str, VIDEO_CAMERA))
+        motions = {}
+        for arm in ("mocapnet", "person"):
+            out = tmp_path / f"{arm}{seed}.bvh"
+            assert main(["capture", str(src), "--parts", "face", "--camera", cam, "--bvh",
+                         str(out), "--jsonl", str(tmp_path / f"{arm}{seed}.jsonl"),
+                         "--armature", arm, "-q"]) == EXIT_OK
+            motions[arm] = bvh.load(out)
+        np.testing.assert_array_equal(motions["person"].frames, motions["mocapnet"].frames)
+        default = bvh.default_armature()
+        pivots = {}
+        for arm, m in motions.items():
+            rest = m.armature.rest_positions()
+            pivots[arm] = rest[[m.armature.joint_index(n) for n in rig.joint_names]]
+        # MocapNET's offsets stay as they are by default
+        np.testing.assert_array_equal(
+            pivots["mocapnet"] - pivots["mocapnet"][0],
+            default.rest_positions()[[default.joint_index(n) for n in rig.joint_names]]
+            - default.rest_positions()[default.joint_index("neck1")])
+        # the person's: the identity of the last frame, as the JSONL gives it
+        import json
+
+        last = json.loads((tmp_path / f"person{seed}.jsonl").read_text().splitlines()[-1])
+        learnt = basis.joints_for(np.array(last["identity"]["coefficients"])[None], rig)[0]
+        np.testing.assert_allclose(pivots["person"] - pivots["person"][0],  # JSONL: rounded
+                                   learnt - learnt[0], atol=1e-4)
+        true = basis.joints_for(v.identity[None], rig)[0]
+        for arm in errors:
+            errors[arm].append(_similarity_error(pivots[arm], true))
+    assert np.mean(errors["person"]) < 0.8 * np.mean(errors["mocapnet"]), errors

@@ -23,6 +23,10 @@ def add(p: argparse.ArgumentParser) -> Handler:
                                  "(.jsonl[.gz] from --landmarks, MocapNET .csv, .pts, an "
                                  "OpenPose JSON folder)")
     p.add_argument("--bvh", metavar="OUT", help="BVH on the MocapNET armature")
+    p.add_argument("--armature", choices=["mocapnet", "person"], default="mocapnet",
+                   help="the BVH's face bone offsets: MocapNET's (default), or the person's "
+                        "face as learnt over the video (from a video or landmark "
+                        "sequence; written when the capture ends)")
     p.add_argument("--csv", metavar="OUT", help="face channels per frame, CSV")
     p.add_argument("--jsonl", metavar="OUT", help="face channels, head pose, gaze, regions")
     p.add_argument("--landmarks", metavar="OUT",
@@ -110,6 +114,7 @@ def run(args: argparse.Namespace) -> int:
                       landmarks=path(args.landmarks), rrd=path(args.rrd),
                       arkit_csv=path(args.arkit_csv), vmc=vmc_targets(args),
                       vmc_bundled=not args.vmc_unbundled, force=args.force,
+                      bvh_person=args.armature == "person",
                       spawn=args.spawn, connect=args.connect)
     if not outputs.paths() and not outputs.recording and not outputs.vmc:
         raise MocapnetError("nothing to write: give at least one of --bvh, --csv, --jsonl, "

@@ -53,6 +53,16 @@ class IdentityBasis:
         """Bone pivots (N, J, 3) of identities ``coeffs`` (N, K)."""
         return rig.positions + np.tensordot(coeffs, self.joints, axes=1)
 
+    def offsets_for(self, coeffs: np.ndarray, rig: Rig) -> dict[str, np.ndarray]:
+        """The BVH OFFSET (cm, from its parent) of every face joint below the rig's root
+        (neck1) for one identity ``coeffs`` (K,): MocapNET's armature with this person's
+        face. The rig's joints are the armature's, with the same rest offsets (tested),
+        so forward kinematics of a BVH with these offsets puts the pivots where the
+        identity does."""
+        pivots = self.joints_for(np.asarray(coeffs, dtype=float)[None], rig)[0]
+        return {name: pivots[j] - pivots[rig.parents[j]]
+                for j, name in enumerate(rig.joint_names) if rig.parents[j] >= 0}
+
 
 def _fields(p: np.ndarray) -> dict[str, tuple[np.ndarray, float]]:
     """Displacement field of each identity parameter for rest landmarks ``p`` (70, 3)."""

@@ -227,6 +227,7 @@ class SyntheticVideo:
     values: np.ndarray  # (T, rig channels): the rig's channel values (degrees)
     since_saccade: np.ndarray  # (T,): frames since the eyes last jumped
     channel_names: tuple[str, ...]
+    identity: np.ndarray | None = None  # (K,): the identity coefficients it was drawn with
 
     def channel(self, name: str) -> np.ndarray:
         return self.values[:, self.channel_names.index(name)]
@@ -278,4 +279,4 @@ def synthetic_video(rng: np.random.Generator, frames: int, *, noise: float = 0.0
     sigma = noise * outer_eye_distance(px)[:, None, None]
     noisy = px + noise_draw * sigma
     return SyntheticVideo(np.concatenate([noisy, np.ones((frames, lm.N_FACE, 1))], axis=-1),
-                          gaze, rotation, values, since, names)
+                          gaze, rotation, values, since, names, identity[0])
