@@ -104,15 +104,17 @@ class BvhSink:
     the header at close."""
 
     def __init__(self, path: Path, ctx: SinkContext, person: bool = False) -> None:
-        from mocapnet_total.face.rig import load_rig
-
         self.path, self._cols = path, ctx.bvh_columns
-        rig = load_rig()
-        face = [n for n, p in zip(rig.joint_names, rig.parents, strict=True)
-                if p >= 0 and n in ctx.bvh_armature.joint_names] if person else []
+        self._face: list[str] = []  # the joints whose offsets become the person's
+        if person:
+            from mocapnet_total.face.rig import load_rig
+
+            rig = load_rig()
+            self._face = [n for n, p in zip(rig.joint_names, rig.parents, strict=True)
+                          if p >= 0 and n in ctx.bvh_armature.joint_names]
         self._identity: np.ndarray | None = None
-        self._writer = BvhWriter(path, ctx.bvh_armature, ctx.frame_time, patchable=face)
-        self._face = face
+        self._writer = BvhWriter(path, ctx.bvh_armature, ctx.frame_time,
+                                 patchable=self._face)
 
     def write(self, batch: CaptureBatch) -> None:
         self._writer.write(batch.rows[:, self._cols])

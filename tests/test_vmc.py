@@ -65,6 +65,16 @@ def receiver() -> Receiver:
     r.close()
 
 
+def _frames_of(messages: list[tuple[str, tuple]]) -> list[list[tuple[str, tuple]]]:
+    frames, current = [], []
+    for address, args in messages:
+        current.append((address, args))
+        if address == "/VMC/Ext/Blend/Apply":
+            frames.append(current)
+            current = []
+    return frames
+
+
 @pytest.mark.parametrize("unbundled", [False, True])
 def test_every_frame_arrives_whole_with_the_bvhs_head(tmp_path: Path, receiver: Receiver,
                                                       unbundled: bool) -> None:
@@ -80,12 +90,7 @@ def test_every_frame_arrives_whole_with_the_bvhs_head(tmp_path: Path, receiver: 
     assert times == pytest.approx([k / 30.0 for k in range(FRAMES)], abs=1e-5)
 
     # per frame: 52 shapes in [0, 1], each name once
-    frames, current = [], []
-    for address, args in msgs:
-        current.append((address, args))
-        if address == "/VMC/Ext/Blend/Apply":
-            frames.append(current)
-            current = []
+    frames = _frames_of(msgs)
     for frame in frames:
         shapes = {args[0]: args[1] for a, args in frame if a == "/VMC/Ext/Blend/Val"}
         assert len(shapes) == 52 and "EyeBlinkLeft" in shapes and "TongueOut" in shapes
@@ -186,16 +191,6 @@ def _body_landmarks(path: Path, frames: int = FRAMES) -> Path:
         pose_world=lm["pose_world"], mp_left_hand=lm["left_hand"],
         mp_right_hand=lm["right_hand"]))
     return path
-
-
-def _frames_of(messages: list[tuple[str, tuple]]) -> list[list[tuple[str, tuple]]]:
-    frames, current = [], []
-    for address, args in messages:
-        current.append((address, args))
-        if address == "/VMC/Ext/Blend/Apply":
-            frames.append(current)
-            current = []
-    return frames
 
 
 @pytest.mark.parametrize("parts", ["body,hands,face", "hands"])
