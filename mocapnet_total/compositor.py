@@ -7,7 +7,8 @@ from other landmark files they stay at the rest pose), and the face regions
 its regions ran, the hold / neutral policy elsewhere. Frames are never skipped or
 reordered: output frame N is input frame N, with its index and time. Each batch goes to
 every sink (:mod:`mocapnet_total.sinks`) as it comes, so Ctrl-C or a crash keeps
-everything written so far, to within the batch being written.
+everything written so far, to within the batch being written: at most :data:`CHUNK`
+frames, or what the source gave in :data:`CHUNK_SECONDS`.
 """
 
 from __future__ import annotations
@@ -34,12 +35,19 @@ from mocapnet_total.smoothing import OneEuroConfig
 from mocapnet_total.sources.frames import Frame, FrameSource
 from mocapnet_total.textio import count
 
-__all__ = ["CHUNK", "PARTS", "CaptureSettings", "Outputs", "Summary", "capture",
+__all__ = ["CHUNK", "CHUNK_SECONDS", "PARTS", "CaptureSettings", "Outputs", "Summary", "capture",
            "capture_file", "check_outputs", "check_parts", "chunks", "parts_armature"]
 
 PARTS = ("body", "hands", "face")
-CHUNK = 32  # frames per FaceCapture call: one onnxruntime call per region per chunk
-# (a webcam's frames go one at a time: latency, not throughput, is what counts live)
+CHUNK = 512
+"""Most frames per FaceCapture call (one onnxruntime call per region per chunk). From a
+landmark file, where frames come at once, the per-call overhead is what a small chunk
+costs: face only with BVH, CSV and JSONL, 32 frames a chunk ran at 0.35× the rate of
+``process_batch``, 512 at 0.65× (one interleaved run of 3,000 frames)."""
+CHUNK_SECONDS = 0.25
+"""A chunk also closes once this long has passed since its first frame came: from a
+detector (a video, images) the outputs keep streaming and a crash loses no more than
+this. A webcam's frames go one at a time: latency, not throughput, counts live."""
 
 
 @dataclass
@@ -157,12 +165,18 @@ def check_parts(parts: Iterable[str], outputs: Outputs | None = None) -> tuple[s
     return parts
 
 
-def chunks(frames: Iterator[Frame], size: int) -> Iterator[list[Frame]]:
-    """Consecutive lists of ``size`` frames (the last may be shorter)."""
+def chunks(frames: Iterator[Frame], size: int, seconds: float = float("inf")
+           ) -> Iterator[list[Frame]]:
+    """Consecutive lists of ``size`` frames, or fewer where ``seconds`` passed between a
+    list's first frame and its last one coming (and at the end). Which frames share a
+    list changes no output (tested), only when they are written."""
     batch: list[Frame] = []
+    start = 0.0
     for f in frames:
+        if not batch:
+            start = time.perf_counter()
         batch.append(f)
-        if len(batch) == size:
+        if len(batch) == size or time.perf_counter() - start >= seconds:
             yield batch
             batch = []
     if batch:
@@ -233,12 +247,13 @@ def _live_status(batch: CaptureBatch) -> str:
 
 def _batches(source: FrameSource, parts: tuple[str, ...], fc: FaceCapture, arm: Armature,
              camera: Camera | None) -> Iterator[CaptureBatch]:
-    """The source's frames in batches of :data:`CHUNK`, through the body/hand solver and
-    the face stage; the face overwrites the neck-up channels."""
+    """The source's frames in batches (:func:`chunks`, :data:`CHUNK`), through the
+    body/hand solver and the face stage; the face overwrites the neck-up channels."""
     face_cols = np.array([arm.channel_index(n) for n in fc.channel_names])
     solver, drop = _body_solver(arm, parts, source, camera)
     # a webcam is live: each frame goes out as soon as it is done (VMC, a viewer)
-    for batch in chunks(source.frames, 1 if source.kind == "webcam" else CHUNK):
+    live = source.kind == "webcam"
+    for batch in chunks(source.frames, 1 if live else CHUNK, CHUNK_SECONDS):
         pts = np.stack([f.face for f in batch])
         face = fc.process_batch(pts, source.image_size, camera, [f.t for f in batch])
         rows = np.zeros((len(batch), arm.n_channels))

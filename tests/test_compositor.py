@@ -147,12 +147,15 @@ def test_capture_can_rewrite_its_landmarks_and_repeat_itself(tmp_path: Path, nam
 
 @pytest.mark.parametrize("fail_at", [0, 40])
 def test_a_failure_before_the_first_frame_leaves_no_files_after_it_keeps_them(
-        tmp_path: Path, fail_at: int) -> None:
+        tmp_path: Path, fail_at: int, monkeypatch: pytest.MonkeyPatch) -> None:
     """An error while the first batch is read removes the outputs the capture opened; a
-    later one keeps the frames written so far (the crash rule)."""
+    later one keeps the frames written so far (the crash rule; batches of 32 here, so
+    that the 72-frame sample holds more than one)."""
     from mocapnet_total import compositor
     from mocapnet_total.errors import InputError
     from mocapnet_total.sources.open import open_source
+
+    monkeypatch.setattr(compositor, "CHUNK", 32)
 
     src = _sample("single_face.jsonl.gz")
 
@@ -177,11 +180,16 @@ def test_a_failure_before_the_first_frame_leaves_no_files_after_it_keeps_them(
         assert len(read_channels(out.csv).frames) == compositor.CHUNK
 
 
-def test_a_webcams_frames_go_out_one_at_a_time_and_files_in_batches(tmp_path: Path) -> None:
+def test_a_webcams_frames_go_out_one_at_a_time_and_files_in_batches(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """Live, each frame reaches the sinks (a VMC receiver, a viewer) as soon as it is
-    done; from files, 32 at a time. The outputs agree either way."""
+    done; from files, CHUNK at a time (32 here; the time limit off, so a stalled machine
+    cannot cut a batch short). The outputs agree either way."""
     from mocapnet_total import compositor
     from mocapnet_total.sources.open import open_source
+
+    monkeypatch.setattr(compositor, "CHUNK", 32)
+    monkeypatch.setattr(compositor, "CHUNK_SECONDS", float("inf"))
 
     batches: dict[str, list[int]] = {}
     for kind in ("landmarks", "webcam"):
@@ -197,3 +205,33 @@ def test_a_webcams_frames_go_out_one_at_a_time_and_files_in_batches(tmp_path: Pa
     np.testing.assert_array_equal(live.frames, files.frames)
     # the same to float rounding (BLAS takes other kernels for 1 row than for 32: 3e-14°)
     np.testing.assert_allclose(live.values, files.values, rtol=0, atol=1e-9)
+
+
+def test_a_slow_source_is_written_in_batches_of_what_came_within_chunk_seconds(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Frames from a detector come slowly: a batch closes once CHUNK_SECONDS have passed
+    since its first frame, long before CHUNK frames came, so the files keep growing.
+    Frames every 50 ms against 0.12 s: at most 4 frames a batch (a stall only closes
+    batches sooner); every frame is written once, in order."""
+    import time
+
+    from mocapnet_total import compositor
+    from mocapnet_total.sources.open import open_source
+
+    monkeypatch.setattr(compositor, "CHUNK_SECONDS", 0.12)
+    with open_source(_sample("single_face.jsonl.gz")) as source:
+        frames = source.frames
+
+        def slow() -> object:
+            for f in frames:
+                if f.index >= 12:
+                    return
+                time.sleep(0.05)
+                yield f
+
+        source.frames = slow()
+        seen: list[int] = []
+        compositor.capture(source, compositor.Outputs(csv=tmp_path / "o.csv"), ("face",),
+                           progress=False, on_frames=seen.append)
+    assert sum(seen) == 12 and max(seen) <= 4 and len(seen) >= 3, seen
+    assert read_channels(tmp_path / "o.csv").frames.tolist() == list(range(12))
