@@ -113,6 +113,16 @@ def test_ensrm_brightness_grows_with_magnitude() -> None:
     assert np.all(row[:, 0] == 0)  # red is kept for the not-run tile
 
 
+def test_ensrm_colours_of_a_stack_are_each_matrix_alone() -> None:
+    """A batch's heatmaps in one pass: the same bytes as one matrix at a time."""
+    stack = np.random.default_rng(4).normal(0, 1, (5, 6, 6))
+    stack[2, 1, 3] = np.nan
+    out = ensrm_colours(stack)
+    assert out.shape == (5, 6, 6, 3)
+    for k in range(5):
+        np.testing.assert_array_equal(out[k], ensrm_colours(stack[k]))
+
+
 def test_ensrm_colours_saturate_mark_nan_and_need_a_square() -> None:
     out = ensrm_colours(np.array([[3.0, np.nan], [-7.0, 0.0]]))
     np.testing.assert_array_equal(out[0, 0], [0, 255, 0])

@@ -20,10 +20,11 @@ NOT_RUN_COLOURS = ((90, 0, 0), (50, 50, 50))
 
 
 def ensrm_colours(matrix: ArrayLike) -> NDArray[np.uint8]:
-    """RGB image (K, K, 3) uint8 of an eNSRM matrix (K, K): blue < 0 < green."""
+    """RGB image (K, K, 3) uint8 of an eNSRM matrix (K, K): blue < 0 < green; a stack
+    (..., K, K) gives (..., K, K, 3), a batch's heatmaps in one pass."""
     m = np.asarray(matrix, dtype=np.float64)
-    if m.ndim != 2 or m.shape[0] != m.shape[1]:
-        raise ValueError(f"expected a square (K, K) matrix, got shape {m.shape}")
+    if m.ndim < 2 or m.shape[-1] != m.shape[-2]:
+        raise ValueError(f"expected square (K, K) matrices, got shape {m.shape}")
     finite = np.isfinite(m)
     v = np.clip(np.where(finite, m, 0.0), -1.0, 1.0)
     out = np.zeros((*m.shape, 3), dtype=np.uint8)

@@ -18,6 +18,7 @@ __all__ = [
     "OCCLUDED_COLOUR",
     "OCCLUSION_THRESHOLD",
     "confidence_colours",
+    "confidence_masks",
     "split_by_confidence",
 ]
 
@@ -37,15 +38,25 @@ def confidence_colours(confidence: ArrayLike, threshold: float = OCCLUSION_THRES
     return out
 
 
+def confidence_masks(points: ArrayLike, threshold: float = OCCLUSION_THRESHOLD
+                     ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """Visible and occluded masks (...) of ``points`` (..., 3) x, y, confidence: a whole
+    batch of frames at once. A point with non-finite coordinates is in neither: there is
+    nowhere to draw it."""
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim < 2 or p.shape[-1] != 3:
+        raise ValueError(f"expected (N, 3) points (x, y, confidence), got shape {p.shape}")
+    placed = np.isfinite(p[..., :2]).all(axis=-1)
+    visible = placed & (p[..., 2] >= threshold)
+    return visible, placed & ~visible
+
+
 def split_by_confidence(points: ArrayLike, threshold: float = OCCLUSION_THRESHOLD
                         ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Indices of the visible and of the occluded points of ``points`` (N, 3) x, y, conf.
-
-    A point with non-finite coordinates is in neither: there is nowhere to draw it.
-    """
+    """Indices of the visible and of the occluded points of ``points`` (N, 3) x, y, conf
+    (:func:`confidence_masks` of one frame)."""
     p = np.asarray(points, dtype=np.float64)
-    if p.ndim != 2 or p.shape[1] != 3:
+    if p.ndim != 2:
         raise ValueError(f"expected (N, 3) points (x, y, confidence), got shape {p.shape}")
-    placed = np.isfinite(p[:, :2]).all(axis=1)
-    visible = placed & (p[:, 2] >= threshold)
-    return np.flatnonzero(visible), np.flatnonzero(placed & ~visible)
+    visible, occluded = confidence_masks(p, threshold)
+    return np.flatnonzero(visible), np.flatnonzero(occluded)

@@ -60,7 +60,7 @@ from mocapnet_total.viz.landmarks2d import (
     OCCLUDED_COLOUR,
     OCCLUSION_THRESHOLD,
     confidence_colours,
-    split_by_confidence,
+    confidence_masks,
 )
 from mocapnet_total.viz.skeleton import (
     GROUP_COLOURS,
@@ -347,11 +347,14 @@ def log_ensrm_heatmaps(rec: rr.RecordingStream, region_name: str, frame_indices:
     (e.g. too many occluded points) a dark red / grey checkerboard is logged instead of
     the matrix, so a stale heatmap is never shown.
     """
-    images = [ensrm_colours(m) if r else not_run_tile()
-              for m, r in zip(np.asarray(matrices), np.asarray(ran, dtype=bool), strict=True)]
-    formats = [rr.components.ImageFormat(width=im.shape[1], height=im.shape[0],
-                                         color_model="RGB", channel_datatype="U8")
-               for im in images]
+    ran = np.asarray(ran, dtype=bool)
+    colours, tile = ensrm_colours(matrices), not_run_tile()  # all frames in one pass
+    images = [c if r else tile for c, r in zip(colours, ran, strict=True)]
+    shapes = {im.shape[:2] for im in images}
+    format_of = {(h, w): rr.components.ImageFormat(width=w, height=h, color_model="RGB",
+                                                   channel_datatype="U8")
+                 for h, w in shapes}  # one per image size, not one per frame
+    formats = [format_of[im.shape[:2]] for im in images]
     rec.send_columns(f"heatmaps/{region_name}", indexes=_time_columns(frame_indices, times_s),
                      columns=rr.Image.columns(buffer=[im.reshape(-1) for im in images],
                                               format=formats,
@@ -386,48 +389,36 @@ def log_landmarks_2d_frames(rec: rr.RecordingStream, frame_indices: ArrayLike,
         raise ValueError(f"reprojected points of shape {fit.shape} do not match points "
                          f"of shape {pts.shape}")
     face = has_face(pts)
-    has_fit = face & (np.zeros(len(pts), bool) if fit is None
-                      else np.isfinite(fit).all(axis=2).any(axis=1))
-    vis_xy, vis_rgb, vis_ids, vis_n = [], [], [], []
-    occ_xy, occ_ids, occ_n = [], [], []
-    fit_xy, fit_ids, fit_n, res, res_n = [], [], [], [], []
-    for i in np.flatnonzero(face):
-        visible, occluded = split_by_confidence(pts[i], threshold)
-        vis_xy.append(pts[i, visible, :2])
-        vis_rgb.append(confidence_colours(pts[i, visible, 2], threshold))
-        vis_ids.append(visible)
-        vis_n.append(len(visible))
-        occ_xy.append(pts[i, occluded, :2])
-        occ_ids.append(occluded)
-        occ_n.append(len(occluded))
-        if has_fit[i] and fit is not None:
-            placed = np.flatnonzero(np.isfinite(fit[i]).all(axis=1))
-            fit_xy.append(fit[i, placed])
-            fit_ids.append(placed)
-            fit_n.append(len(placed))
-            both = np.intersect1d(visible, placed)
-            res.append(np.stack([pts[i, both, :2], fit[i, both]], axis=1))
-            res_n.append(len(both))
+    fit_placed = (np.zeros(pts.shape[:2], bool) if fit is None
+                  else np.isfinite(fit).all(axis=2))
+    has_fit = face & fit_placed.any(axis=1)
+    # every frame at once; np.nonzero keeps frame order, then point order, as a
+    # frame-by-frame loop would
+    visible, occluded = confidence_masks(pts, threshold)
+    vis, occ = visible & face[:, None], occluded & face[:, None]
+    on_fit = fit_placed & has_fit[:, None]
+    both = vis & on_fit
 
     def send(path: str, keep: np.ndarray, columns: Iterable) -> None:
         if keep.any():
             rec.send_columns(path, indexes=_time_columns(frames[keep], times[keep]),
                              columns=columns)
 
-    def flat(parts: list, width: int, dtype: type = np.float32) -> np.ndarray:
-        return np.concatenate(parts).astype(dtype) if parts else np.zeros((0, width), dtype)
+    def points(mask: np.ndarray, rows: np.ndarray, xy: np.ndarray, **extra: object
+               ) -> Iterable:
+        i, j = np.nonzero(mask)
+        return rr.Points2D.columns(positions=xy[i, j, :2].astype(np.float32),
+                                   keypoint_ids=j, **extra).partition(mask[rows].sum(axis=1))
 
-    send(VIDEO_LANDMARKS, face, rr.Points2D.columns(
-        positions=flat(vis_xy, 2), colors=flat(vis_rgb, 3, np.uint8),
-        keypoint_ids=np.concatenate(vis_ids or [np.zeros(0, int)])).partition(vis_n))
-    send(VIDEO_OCCLUDED, face, rr.Points2D.columns(
-        positions=flat(occ_xy, 2),
-        keypoint_ids=np.concatenate(occ_ids or [np.zeros(0, int)])).partition(occ_n))
-    send(VIDEO_REPROJECTED, has_fit, rr.Points2D.columns(
-        positions=flat(fit_xy, 2),
-        keypoint_ids=np.concatenate(fit_ids or [np.zeros(0, int)])).partition(fit_n))
-    strips = np.concatenate(res).astype(np.float32) if res else np.zeros((0, 2, 2))
-    send(VIDEO_RESIDUALS, has_fit, rr.LineStrips2D.columns(strips=strips).partition(res_n))
+    send(VIDEO_LANDMARKS, face, points(
+        vis, face, pts, colors=confidence_colours(pts[..., 2][vis], threshold)))
+    send(VIDEO_OCCLUDED, face, points(occ, face, pts))
+    if fit is not None:
+        send(VIDEO_REPROJECTED, has_fit, points(on_fit, has_fit, fit))
+        i, j = np.nonzero(both)
+        strips = np.stack([pts[i, j, :2], fit[i, j]], axis=1).astype(np.float32)
+        send(VIDEO_RESIDUALS, has_fit, rr.LineStrips2D.columns(strips=strips).partition(
+            both[has_fit].sum(axis=1)))
     no_face, no_fit = ~face, ~has_fit
     for path, keep in ((VIDEO_LANDMARKS, no_face), (VIDEO_OCCLUDED, no_face),
                        (VIDEO_REPROJECTED, no_fit), (VIDEO_RESIDUALS, no_fit)):
