@@ -217,14 +217,12 @@ class VmcSink:
                  ) -> None:
         from mocapnet_total.face.arkit import ARKIT_NAMES
         from mocapnet_total.live_link import shape_columns
-        from mocapnet_total.vmc import BONES, VmcSender, bones_for, parse_target
+        from mocapnet_total.vmc import VmcSender, bones_for, parse_target, pose_joints
 
         self._bones = bones_for(ctx.parts)
         # forward kinematics of the joints the bones need (and their ancestors) only:
         # 8 joints for the face, not the whole armature's 165
-        joint_of = {b.name: b.joint for b in BONES}
-        arm = ctx.armature.subset([b.joint for b in self._bones]
-                                  + [joint_of[b.parent] for b in self._bones if b.parent])
+        arm = ctx.armature.subset(pose_joints(self._bones))
         self._arm, self._names = arm, list(ctx.face_channels)
         self._cols = np.array([ctx.armature.channel_index(c) for c in arm.channel_names])
         self._shape_names = shape_columns(ARKIT_NAMES)

@@ -33,7 +33,7 @@ from mocapnet_total.closing import Closing
 from mocapnet_total.errors import InputError
 
 __all__ = ["BONES", "DEFAULT_PORT", "FrameEncoder", "HumanBone", "VmcSender", "bones_for",
-           "frame_messages", "humanoid_pose", "parse_target", "unity_position",
+           "frame_messages", "humanoid_pose", "parse_target", "pose_joints", "unity_position",
            "unity_rotation"]
 
 DEFAULT_PORT = 39539  # the protocol's default for a performer (receiving) app
@@ -120,6 +120,12 @@ def unity_rotation(rotations: NDArray[np.float64]) -> NDArray[np.float64]:
 def unity_position(points_cm: NDArray[np.float64]) -> NDArray[np.float64]:
     """Positions ``(..., 3)`` in the BVH's cm → Unity metres."""
     return np.asarray(points_cm) * np.array([-0.01, 0.01, 0.01])
+
+
+def pose_joints(bones: Sequence[HumanBone]) -> list[str]:
+    """The armature joints :func:`humanoid_pose` reads for ``bones``: each bone's own
+    and its humanoid parent's (forward kinematics of these and their ancestors does)."""
+    return [b.joint for b in bones] + [_JOINT_OF[b.parent] for b in bones if b.parent]
 
 
 def humanoid_pose(arm: Armature, rows: NDArray[np.float64], bones: Sequence[HumanBone],
