@@ -5,6 +5,7 @@ from __future__ import annotations
 import faulthandler
 import os
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -23,11 +24,21 @@ def shared() -> Path:
     return data
 
 
+@contextmanager
+def hang_guard(seconds: float = 120.0) -> Iterator[None]:
+    """A hang inside kills the run with a traceback after ``seconds`` instead of stalling
+    it (for work a fixture of a wider scope runs in this process)."""
+    faulthandler.dump_traceback_later(seconds, exit=True)
+    try:
+        yield
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+
+
 @pytest.fixture
 def watchdog() -> Iterator[None]:
     """For tests that run a capture in this process (monkeypatching needs it) and so
     cannot take a subprocess's timeout: a hang kills the run with a traceback after
     120 s instead of stalling it."""
-    faulthandler.dump_traceback_later(120, exit=True)
-    yield
-    faulthandler.cancel_dump_traceback_later()
+    with hang_guard():
+        yield

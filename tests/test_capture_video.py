@@ -78,7 +78,7 @@ def _clip(src: Path, dst: Path, frames: tuple[int, int]) -> Path:
 @pytest.fixture(scope="module")
 def hand_capture(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """The hand clip captured with all three parts: its BVH, JSONL and landmark file."""
-    from conftest import SHARED
+    from conftest import SHARED, hang_guard
 
     src = SHARED / "data" / "real" / "video" / "WolfgangLanger_Pexels.mp4"
     if not src.is_file():
@@ -87,9 +87,10 @@ def hand_capture(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     video = _clip(src, folder / "hand.avi", HAND_CLIP)
     out = {"video": video, "bvh": folder / "w.bvh", "jsonl": folder / "w.jsonl",
            "landmarks": folder / "w_landmarks.jsonl.gz"}
-    assert main(["capture", str(video), "--parts", "body,hands,face",
-                 "--jsonl", str(out["jsonl"]), "--bvh", str(out["bvh"]),
-                 "--landmarks", str(out["landmarks"]), "-q"]) == EXIT_OK
+    with hang_guard(300):  # Holistic on 200 frames: about 30 s here
+        assert main(["capture", str(video), "--parts", "body,hands,face",
+                     "--jsonl", str(out["jsonl"]), "--bvh", str(out["bvh"]),
+                     "--landmarks", str(out["landmarks"]), "-q"]) == EXIT_OK
     return out
 
 
@@ -114,7 +115,7 @@ def test_a_hand_over_the_face_stops_only_the_regions_it_covers(
 
 
 def test_the_landmark_file_gives_the_same_bvh_without_the_detector(
-        hand_capture: dict[str, Path], tmp_path: Path) -> None:
+        hand_capture: dict[str, Path], tmp_path: Path, watchdog: None) -> None:
     """capture VIDEO --landmarks L, then capture L: the same BVH, body, fingers and face,
     within 1e-4 (the file keeps Holistic's pose, world pose and hands, and the video's
     capture reads its landmarks rounded as the file stores them)."""

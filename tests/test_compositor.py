@@ -208,7 +208,7 @@ def test_a_webcams_frames_go_out_one_at_a_time_and_files_in_batches(
 
 
 def test_a_slow_source_is_written_in_batches_of_what_came_within_chunk_seconds(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, watchdog: None) -> None:
     """Frames from a detector come slowly: a batch closes once CHUNK_SECONDS have passed
     since its first frame, long before CHUNK frames came, so the files keep growing.
     Frames every 50 ms against 0.12 s: at most 4 frames a batch (a stall only closes

@@ -239,7 +239,8 @@ def _similarity_error(p: np.ndarray, q: np.ndarray) -> float:
     return float(np.linalg.norm(scale * a @ (u @ d @ vt) - b, axis=1).mean())
 
 
-def test_armature_person_writes_the_learnt_face_into_the_bvh_header(tmp_path: Path) -> None:
+def test_armature_person_writes_the_learnt_face_into_the_bvh_header(tmp_path: Path,
+                                                                    watchdog: None) -> None:
     """capture --armature person: the BVH's face joints sit where the person's identity
     puts them (forward kinematics of the header against the identity basis, exactly),
     the motion rows are the default capture's, and on videos of identities drawn from

@@ -26,6 +26,8 @@ REPO = Path(__file__).resolve().parents[1]
 SAMPLE = REPO / "samples" / "landmarks" / "single_face.jsonl.gz"
 FRAMES = 20  # a burst well inside a UDP receive buffer
 
+pytestmark = pytest.mark.usefixtures("watchdog")  # captures run in-process
+
 
 def _clip(path: Path) -> Path:
     lines = gzip.decompress(SAMPLE.read_bytes()).decode().splitlines()
