@@ -68,6 +68,16 @@ def rotate(r: Array, v: Array) -> Array:
     return np.einsum("...ij,...j->...i", r, v)
 
 
+def rotate_points(r: Array, points: Array) -> Array:
+    """Rotations ``r`` (N, 3, 3) applied to one set of points ``points`` (P, 3): (N, P, 3).
+
+    As one matrix product (3N × 3 by 3 × P): 10–20× faster than the equivalent
+    ``einsum`` on hundreds of frames, and each row's bits do not depend on N (checked
+    for N = 1 … 2048 in tests/test_geometry.py)."""
+    n = len(r)
+    return (r.reshape(3 * n, 3) @ points.T).reshape(n, 3, len(points)).transpose(0, 2, 1)
+
+
 def relative_rotation(a: Array, b: Array) -> Array:
     """``aᵀ · b`` for rotation stacks (N, 3, 3): ``b`` seen from ``a``'s frame (a local
     rotation under the parent ``a``, or the error of ``b`` against ``a``)."""

@@ -121,3 +121,17 @@ def test_vector_angle_ignores_length_and_reads_degrees() -> None:
     a = np.array([[1.0, 0, 0], [0, 0, 2.0], [1.0, 1.0, 0]])
     b = np.array([[0, 3.0, 0], [0, 0, 0.5], [-1.0, -1.0, 0]])
     np.testing.assert_allclose(vector_angle(a, b), [90.0, 0.0, 180.0], atol=1e-6)
+
+
+def test_rotate_points_is_scipys_rotation_and_each_rows_bits_ignore_the_batch() -> None:
+    """One matrix product over all frames: a frame's bits must not depend on how many
+    frames share the call (FaceCapture's batch-split contract rests on it)."""
+    r = _rotations(2048, 5)
+    points = np.random.default_rng(2).normal(size=(70, 3))
+    whole = g.rotate_points(r, points)
+    expected = np.stack([Rotation.from_matrix(m).apply(points) for m in r[:50]])
+    np.testing.assert_allclose(whole[:50], expected, atol=1e-12)
+    for n in (*range(1, 20), 31, 240, 255, 256, 257, 1000):
+        for start in (0, 7, 1024):
+            np.testing.assert_array_equal(g.rotate_points(r[start:start + n], points),
+                                          whole[start:start + n])

@@ -21,7 +21,7 @@ The default camera, when none is given: f = the image's larger side, centred.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from typing import Literal
@@ -68,6 +68,9 @@ __all__ = ["DEFAULT_TRANSLATION", "FaceBatch", "FaceCapture", "FaceResult", "Pol
 Policy = Literal["hold", "neutral"]
 RefineFor = Literal["pose", "armature"]
 _PARALLEL_MIN_FRAMES = 256  # below this, threads cost more than they save
+_PIECE = 512  # frames: the eye and mouth networks' unit of work in the pool
+_RegionOutputs = dict[str, tuple[RegionDescriptor, np.ndarray, np.ndarray]]
+"""Per region: its descriptors, the frames it ran on, (N, C) degrees."""
 _BLAS = ThreadpoolController()
 
 
@@ -282,9 +285,24 @@ class FaceCapture:
             head_camera, head_ran = ray @ head_rotation_from_neck1(out[ok]), ok
         # 2. the head's pose against the person's face (learnt over the video), and the
         # landmarks with the person's shape taken out: what the other networks read
-        pose = (track(self._person, pts, intr, head_camera, head_ran, self.threshold,
-                      video=self.policy == "hold") if self.person
-                else PersonPose.networks_only(pts, head_camera, head_ran, self._rigid))
+        # 3. (begun) on a large batch the eye and mouth networks run in the pool on each
+        # stretch of frames as soon as the tracking has finished it
+        pieces: list[Future[_RegionOutputs]] = []
+
+        def ready(_: slice, points: np.ndarray) -> None:
+            assert self._pool is not None
+            pieces.extend(self._pool.submit(self._run_serial, points[i:i + _PIECE],
+                                            ("reye", "mouth"))
+                          for i in range(0, len(points), _PIECE))
+
+        pipelined = self._pool is not None and n >= _PARALLEL_MIN_FRAMES
+        if self.person:
+            pose = track(self._person, pts, intr, head_camera, head_ran, self.threshold,
+                         video=self.policy == "hold", ready=ready if pipelined else None)
+        else:
+            pose = PersonPose.networks_only(pts, head_camera, head_ran, self._rigid)
+            if pipelined:
+                ready(slice(0, n), pose.points)
         if head_ran is not None:
             head_camera = pose.rotation[head_ran]
             out[head_ran] = neck1_from_head_rotation(head_camera)
@@ -292,7 +310,8 @@ class FaceCapture:
         values[:, self._out_cols["head"]] = out
         status["head"][~ok] = "missing"
         # 3. eyes and mouth (both eyes in one call, the left through the mirror)
-        results = self._run_models(pose.points, ("reye", "mouth"))
+        results = (_joined_outputs([p.result() for p in pieces]) if pipelined
+                   else self._run_models(pose.points, ("reye", "mouth")))
         for region in ("reye", "leye", "mouth"):
             d, ok, out = results[region]
             if region == "leye":
@@ -359,7 +378,7 @@ class FaceCapture:
         return out
 
     def _run_model(self, model_name: str, desc: dict[str, RegionDescriptor]
-                   ) -> dict[str, tuple[RegionDescriptor, np.ndarray, np.ndarray]]:
+                   ) -> _RegionOutputs:
         """One model's regions: descriptor, usable frames and (N, C) degrees (zeros where
         it did not run), with one network call (both eyes stacked in one)."""
         model = self.models[model_name]
@@ -383,25 +402,27 @@ class FaceCapture:
             out[r] = (d, usable[r], o)
         return out
 
-    def _run_models(self, pts: np.ndarray, names: Sequence[str]
-                    ) -> dict[str, tuple[RegionDescriptor, np.ndarray, np.ndarray]]:
+    def _run_serial(self, pts: np.ndarray, names: Sequence[str]) -> _RegionOutputs:
+        """These models' regions in this thread: one eNSRM pass for all of them, then a
+        network call each."""
+        desc = self._descriptors(pts, names)
+        return {r: v for name in names for r, v in self._run_model(name, desc).items()}
+
+    def _run_models(self, pts: np.ndarray, names: Sequence[str]) -> _RegionOutputs:
         """These models' regions. A small batch takes one eNSRM pass for all of them,
         then a network call each; on a large batch the models run side by side in
         threads, each with its own regions' pass (numpy and onnxruntime release the GIL),
         so two cores share the work. The descriptors are the same bits either way."""
         if self._pool is None or len(pts) < _PARALLEL_MIN_FRAMES:
-            desc = self._descriptors(pts, names)
-            parts = [self._run_model(name, desc) for name in names]
-        elif len(names) == 1:  # one model: its frames in halves, side by side
+            return self._run_serial(pts, names)
+        if len(names) == 1:  # one model: its frames in halves, side by side
             name, half = names[0], len(pts) // 2
             a, b = self._pool.map(
                 lambda part: self._run_model(name, self._descriptors(part, names)),
                 (pts[:half], pts[half:]))
-            parts = [{r: (joined(a[r][0], b[r][0]), np.concatenate([a[r][1], b[r][1]]),
-                          np.concatenate([a[r][2], b[r][2]])) for r in a}]
-        else:
-            parts = list(self._pool.map(
-                lambda name: self._run_model(name, self._descriptors(pts, (name,))), names))
+            return _joined_outputs([a, b])
+        parts = list(self._pool.map(
+            lambda name: self._run_model(name, self._descriptors(pts, (name,))), names))
         return {r: v for part in parts for r, v in part.items()}
 
     def _validate(self, points: np.ndarray) -> np.ndarray:
@@ -524,6 +545,13 @@ class FaceCapture:
             t[i] = t[i - 1] if i > 0 else last
         self._last_translation = t[-1].copy()
         return t
+
+
+def _joined_outputs(pieces: Sequence[_RegionOutputs]) -> _RegionOutputs:
+    """Regions' outputs of consecutive runs of frames, end to end."""
+    return {r: (joined(*(p[r][0] for p in pieces)),
+                *(np.concatenate([p[r][k] for p in pieces]) for k in (1, 2)))
+            for r in pieces[0]}
 
 
 def _camera(camera: Camera | Sequence[float] | None, image_size: tuple[float, float]

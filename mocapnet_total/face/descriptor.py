@@ -99,11 +99,14 @@ class RegionDescriptor:
         return flatten(self.matrix)
 
 
-def joined(a: RegionDescriptor, b: RegionDescriptor) -> RegionDescriptor:
-    """One region's descriptors of two runs of frames, end to end."""
-    return RegionDescriptor(a.region, *(np.concatenate([getattr(a, f), getattr(b, f)])
-                                        for f in ("matrix", "visible", "missing_fraction",
-                                                  "aligned", "frame_ok")))
+def joined(*runs: RegionDescriptor) -> RegionDescriptor:
+    """One region's descriptors of consecutive runs of frames, end to end."""
+    if len(runs) == 1:
+        return runs[0]
+    return RegionDescriptor(runs[0].region, *(np.concatenate([getattr(d, f) for d in runs])
+                                              for f in ("matrix", "visible",
+                                                        "missing_fraction", "aligned",
+                                                        "frame_ok")))
 
 
 def flatten(matrix: np.ndarray) -> np.ndarray:

@@ -17,6 +17,7 @@ import numpy as np
 from mocapnet_total.armature import euler_to_matrix, matrix_to_euler
 from mocapnet_total.bvh import default_armature
 from mocapnet_total.camera import CAMERA_FROM_BVH
+from mocapnet_total.geometry import rotate_points
 from mocapnet_total.landmarks import OCCLUSION_THRESHOLD
 
 NECK1_ORDER = "ZXY"
@@ -144,7 +145,7 @@ def refine_pose(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
     ju = np.zeros((*w.shape, 6))  # filled in place: np.stack costs more than the maths
     jv = np.zeros((*w.shape, 6))
     for _ in range(iterations):
-        rp = np.einsum("nij,pj->npi", r, model)  # (N, P, 3)
+        rp = rotate_points(r, model)  # (N, P, 3)
         rx, ry, rz = rp[..., 0], rp[..., 1], rp[..., 2]
         iz = 1.0 / np.maximum(rz + t[:, 2, None], 1e-6)
         xn, yn = (rx + t[:, 0, None]) * iz, (ry + t[:, 1, None]) * iz

@@ -26,6 +26,7 @@ Units: head frame (``face.rig``'s docstring) in metres, as the head-pose solver 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -35,6 +36,7 @@ from mocapnet_total.camera import CAMERA_FROM_BVH
 from mocapnet_total.face.head_pose import refine_pose, solve_translation
 from mocapnet_total.face.identity import identity_basis
 from mocapnet_total.face.rig import Rig, load_rig
+from mocapnet_total.geometry import rotate_points
 from mocapnet_total.landmarks import MIRROR, N_FACE
 
 POSE_POINTS = np.array([27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 39, 42, 45])
@@ -114,7 +116,7 @@ def normalised(pixels: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
 def project(points: np.ndarray, rotation: np.ndarray, translation: np.ndarray,
             intrinsics: np.ndarray) -> np.ndarray:
     """Pixels (N, P, 2) of head-frame points (P, 3) under poses (N, 3, 3), (N, 3)."""
-    x = np.einsum("nij,pj->npi", rotation, points) + translation[:, None, :]
+    x = rotate_points(rotation, points) + translation[:, None, :]
     z = np.maximum(x[..., 2], 1e-6)
     fx, fy, cx, cy = (intrinsics[:, i, None] for i in range(4))
     return np.stack([fx * x[..., 0] / z + cx, fy * x[..., 1] / z + cy], axis=-1)
@@ -390,7 +392,8 @@ AHEAD_BLOCKS = 8
 
 def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
           rotation: np.ndarray | None, ran: np.ndarray | None, threshold: float,
-          video: bool) -> PersonPose:
+          video: bool, ready: Callable[[slice, np.ndarray], object] | None = None
+          ) -> PersonPose:
     """Head poses against the person's face, block by block, and the landmarks with that
     face's difference from the mean face removed; ``person`` learns from the frames.
 
@@ -400,7 +403,10 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
     as keyframes. Not ``video`` (stills): the head network's rotation stands and nothing
     is learnt; on single faces of every shape (the synthetic held-out set) it beat
     Gauss–Newton against the mean face on the nose and eye corners, 3.8° against 7.5°.
-    While the shape is the mean face, the head is solved on :data:`MEAN_FACE_POINTS`."""
+    While the shape is the mean face, the head is solved on :data:`MEAN_FACE_POINTS`.
+    ``ready(frames, points)``, when given, gets each stretch's landmarks as soon as they
+    are final, so the capture can run the eye and mouth networks on them while the
+    next stretch is solved."""
     n = len(pts)
     camera_rotation = np.repeat(np.eye(3)[None], n, axis=0)
     if rotation is not None:
@@ -434,6 +440,8 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
                 end = seg.stop
         seg = slice(first, end)
         out[seg, :, :2] -= identity_shift(shape, pts[seg, :, :2], visible[seg], intr[seg])
+        if ready is not None:
+            ready(seg, out[seg])
         segments.append((seg, shape))
         identity[seg], keyframes[seg] = ident, rests
         first = end
