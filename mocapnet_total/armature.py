@@ -301,14 +301,19 @@ class Armature:
         """World positions (F, J, 3) of every joint, and world rotations (F, J, 3, 3).
 
         ``frames`` is (F, n_channels) or one frame (n_channels,), which gives (J, 3) and
-        (J, 3, 3). Vectorised over frames; the only Python loop is over joints.
+        (J, 3, 3). Vectorised over frames; the only Python loop is over joints. A joint
+        whose rotation channels are all zero in every frame (the body at rest under a
+        face-only capture: most of the 165 joints) takes its parent's rotation as it is,
+        without building and multiplying identity matrices.
         """
         values, single = self._frames_2d(frames)
         n = values.shape[0]
         pos = np.empty((n, self.n_joints, 3))
         rot = np.empty((n, self.n_joints, 3, 3))
         for j, kin in enumerate(self._kinematics):
-            local_rot = euler_to_matrix(values[:, kin.rot_cols], kin.rot_order)
+            angles = values[:, kin.rot_cols]
+            local_rot = (euler_to_matrix(angles, kin.rot_order) if angles.any()
+                         else None)
             p = self.parents[j]
             if kin.pos_cols.size:
                 t = np.repeat(self.offsets[j][None], n, axis=0)
@@ -318,10 +323,10 @@ class Armature:
                 moved = np.broadcast_to(self.offsets[j], (n, 3)) if p < 0 else (
                     rot[:, p] @ self.offsets[j])
             if p < 0:
-                rot[:, j] = local_rot
+                rot[:, j] = np.eye(3) if local_rot is None else local_rot
                 pos[:, j] = moved
             else:
-                rot[:, j] = rot[:, p] @ local_rot
+                rot[:, j] = rot[:, p] if local_rot is None else rot[:, p] @ local_rot
                 pos[:, j] = pos[:, p] + moved
         if single:
             pos, rot = pos[0], rot[0]

@@ -60,7 +60,8 @@ def test_memory_and_ratios_are_reported(report: dict) -> None:
     ratios = report["ratios"]
     assert _positive(*ratios.values())
     assert "3 region graphs / one fused graph, single frame (p50)" in ratios
-    assert "FaceCapture single frame / solvePnP (p50)" in ratios
+    assert "FaceCapture single frame (default precision) / solvePnP (p50)" in ratios
+    assert "FaceCapture batch fps (default precision) / solvePnP fps" in ratios
     assert "FaceCapture single frame, int8 / float32 networks (p50)" in ratios
 
 
@@ -138,4 +139,4 @@ def test_the_physical_limit_is_the_networks_arithmetic_at_matmul_speed(report: d
     assert _positive(lim["gflops_one_thread"], lim["gflops_all_threads"])
     assert lim["floor_ms_one_frame"] == pytest.approx(
         2 * lim["multiply_adds_per_frame"] / lim["gflops_one_thread"] / 1e6)
-    assert "| FaceCapture.process_batch / that ceiling |" in report["_markdown"]
+    assert "| FaceCapture.process_batch (default precision) / that ceiling |" in report["_markdown"]

@@ -325,10 +325,12 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
                 lambda i, m=m, f=flat: m.predict(f), calls)
     person = _person_cost(frames, calls, threads)
     out["single_frame"].update(person["single_frame"])
-    batch = FaceCapture(threads=threads, precision="int8")
+    batch8 = FaceCapture(threads=threads, precision="int8")
     batch32 = FaceCapture(threads=threads, precision="fp32")
+    batch = batch32 if default == "fp32" else batch8  # the compositor's and writers
     out["throughput_fps"] = {
-        "FaceCapture.process_batch": _throughput(lambda: batch.process_batch(pts, SIZE), frames),
+        "FaceCapture.process_batch": _throughput(lambda: batch8.process_batch(pts, SIZE),
+                                                 frames),
         "FaceCapture.process_batch, float32 networks":
             _throughput(lambda: batch32.process_batch(pts, SIZE), frames),
         "cv2.solvePnP": _throughput(lambda: [pnp(i) for i in range(frames)], frames, 1),
@@ -352,8 +354,9 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
     out["physical_limit"] = physical_limit(threads)
     arm = default_armature()
     rows = np.zeros((frames, arm.n_channels))
+    moving = np.random.default_rng(3).normal(0.0, 10.0, (frames, arm.n_channels))
     out["throughput_fps"]["forward kinematics (498 channels)"] = _throughput(
-        lambda: arm.forward_kinematics(rows), frames)
+        lambda: arm.forward_kinematics(moving), frames)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         bare = compositor_fps(pts, batch, None)
@@ -383,6 +386,8 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
         face_rows = np.zeros((frames, arm.n_channels))  # the face moving, the body at rest
         face_rows[:, [arm.channel_index(c) for c in names]] = batch.process_batch(
             pts, SIZE).values
+        out["throughput_fps"]["forward kinematics (face rows: the body at rest)"] = \
+            _throughput(lambda: arm.forward_kinematics(face_rows), frames)
 
         def bvh_batches() -> None:
             with BvhWriter(folder / "b.bvh", arm, 1 / 30) as w:
@@ -395,6 +400,11 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
         out["throughput_fps"]["JSONL writer"] = _throughput(jsonl, frames, 1)
         if "rerun" in stages:  # the recorder's cost: the compositor with .rrd minus without
             n_rrd = min(frames, rerun_frames)
+            # the process's first recording starts the SDK (threads, encoders): once per
+            # process, reported apart from the per-frame cost
+            t = time.perf_counter()
+            compositor_fps(pts[:1], batch, folder, ("rrd",))
+            out["rerun_first_recording_s"] = time.perf_counter() - t
             rrd = compositor_fps(pts[:n_rrd], batch, folder, ("rrd",))
             out["throughput_fps"]["compositor, face only, .rrd (Rerun)"] = rrd
             out["rerun_frames"] = n_rrd
@@ -464,16 +474,25 @@ def _person_cost(frames: int, calls: int, threads: int) -> dict:
                                VIDEO_BATCH_NETWORKS: _throughput(lambda: batch(False), frames)}}
 
 
+def default_rows(r: dict) -> tuple[str, str]:
+    """The single-frame and batch rows of the default precision (what a user gets, and
+    what the ratios against solvePnP use): int8 rows are unlabelled, float32 ones say so."""
+    if r.get("default_precision", "int8") == "int8":
+        return "FaceCapture.process", "FaceCapture.process_batch"
+    return "FaceCapture.process, float32 networks", "FaceCapture.process_batch, float32 networks"
+
+
 def _ratios(r: dict) -> dict:
     sf, fps = r["single_frame"], r["throughput_fps"]
+    one, many = default_rows(r)
     face = sf["FaceCapture.process"]["p50_ms"]
     out = {
-        "FaceCapture single frame / solvePnP (p50)":
-            face / sf["cv2.solvePnP (SQPnP, 68 points)"]["p50_ms"],
+        "FaceCapture single frame (default precision) / solvePnP (p50)":
+            sf[one]["p50_ms"] / sf["cv2.solvePnP (SQPnP, 68 points)"]["p50_ms"],
         "FaceCapture single frame, int8 / float32 networks (p50)":
             face / sf["FaceCapture.process, float32 networks"]["p50_ms"],
-        "FaceCapture batch fps / solvePnP fps":
-            fps["FaceCapture.process_batch"] / fps["cv2.solvePnP"],
+        "FaceCapture batch fps (default precision) / solvePnP fps":
+            fps[many] / fps["cv2.solvePnP"],
     }
     if VIDEO_DEFAULT in sf:  # issue #15: the default ≤ 1.5× the networks alone
         out["a video, default / networks alone, single frame (p50)"] = (
@@ -506,7 +525,8 @@ def markdown(r: dict) -> str:
             f"{r['frames']} synthetic 1280×720 frames ({r.get('calls', '?')} calls for "
             "latency). Compare figures only within one run: the ratios below are what "
             "carries over to another machine. Rows without \"float32\" run the int8 "
-            "networks; the default precision here is "
+            "networks; the ratios against solvePnP, the physical limit and the compositor "
+            "rows use the default precision, here "
             f"{r.get('default_precision_why', 'not recorded')}.", "",
             "| single frame (one thread) | p50 ms | p99 ms |", "|---|---|---|"]
     for k, v in r["single_frame"].items():
@@ -524,11 +544,14 @@ def markdown(r: dict) -> str:
         rows += ["", f"Rerun logging (viz.recorder.CaptureRecorder: skeleton, face, eNSRM "
                      f"heatmaps, 2D landmarks, no images) costs "
                      f"{r['rerun_ms_per_frame']:.2f} ms a frame: the compositor with a .rrd "
-                     f"({r['rerun_frames']} frames) against without files."]
+                     f"({r['rerun_frames']} frames) against without files, after the "
+                     f"process's first recording (which starts the SDK: "
+                     f"{r.get('rerun_first_recording_s', float('nan')):.2f} s, once)."]
     lim = r.get("physical_limit")
     if lim:
-        fps = r["throughput_fps"]["FaceCapture.process_batch"]
-        p50 = r["single_frame"]["FaceCapture.process"]["p50_ms"]
+        one, many = default_rows(r)
+        fps = r["throughput_fps"][many]
+        p50 = r["single_frame"][one]["p50_ms"]
         rows += ["", "| physical limit (the networks' multiply-adds at numpy's matmul speed) "
                  "| value |", "|---|---|",
                  f"| multiply-adds per frame (both eyes, mouth, head) | "
@@ -536,11 +559,11 @@ def markdown(r: dict) -> str:
                  f"| float32 matmul, 1 thread / {lim['threads']} threads (GFLOP/s) | "
                  f"{lim['gflops_one_thread']:.1f} / {lim['gflops_all_threads']:.1f} |",
                  f"| one frame at that speed, 1 thread (ms) | {lim['floor_ms_one_frame']:.3f} |",
-                 f"| FaceCapture.process p50 / that floor | "
+                 f"| FaceCapture.process p50 (default precision) / that floor | "
                  f"{p50 / lim['floor_ms_one_frame']:.1f} |",
                  f"| frames/s at that speed, {lim['threads']} threads | "
                  f"{lim['ceiling_fps_all_threads']:,.0f} |",
-                 f"| FaceCapture.process_batch / that ceiling | "
+                 f"| FaceCapture.process_batch (default precision) / that ceiling | "
                  f"{fps / lim['ceiling_fps_all_threads']:.2f} |"]
     rows += ["", "| memory | MB |", "|---|---|"]
     for k, v in r.get("memory_mb", {}).items():

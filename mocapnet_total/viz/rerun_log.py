@@ -40,9 +40,11 @@ from __future__ import annotations
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 from numpy.typing import ArrayLike
@@ -275,6 +277,31 @@ def _rows(array: ArrayLike) -> tuple[np.ndarray, list[int]]:
     return a.reshape(a.shape[0] * a.shape[1], *a.shape[2:]), [a.shape[1]] * a.shape[0]
 
 
+_IMAGE_BUFFER = pa.list_(pa.field("item", pa.uint8(), nullable=False))
+"""The arrow type of Rerun's ImageBuffer component (a blob)."""
+
+
+@cache
+def _arrow_type(batch: type) -> pa.DataType:
+    """The arrow type a Rerun component batch holds (read off a one-item batch)."""
+    dim = 3 if batch is rr.components.LineStrip3DBatch else 2
+    return batch(np.zeros((1, 2, dim), np.float32)).as_arrow_array().type
+
+
+def _strips(batch: type, flat: np.ndarray) -> pa.Array:
+    """(M, L, D) float32 → M line strips of L points as the arrow array ``batch`` holds.
+
+    Built here in three arrow calls because the SDK's own conversion walks the strips in
+    Python: for the skeleton's ~190 bones a frame that was the recorder's largest cost
+    (0.2 ms a frame of its 0.6)."""
+    m, length, _ = flat.shape
+    kind = _arrow_type(batch)
+    values = pa.FixedSizeListArray.from_arrays(pa.array(flat.reshape(-1)),
+                                               type=kind.value_type)
+    offsets = pa.array(np.arange(0, (m + 1) * length, length, dtype=np.int32))
+    return pa.ListArray.from_arrays(offsets, values, type=kind)
+
+
 def log_frames(rec: rr.RecordingStream, frame_indices: ArrayLike, times_s: ArrayLike, *,
                segments: Mapping[str, ArrayLike] | None = None,
                joints: Mapping[str, ArrayLike] | None = None,
@@ -302,7 +329,9 @@ def log_frames(rec: rr.RecordingStream, frame_indices: ArrayLike, times_s: Array
         if segments and g in segments and np.size(segments[g]):
             flat, lengths = _rows(segments[g])
             rec.send_columns(f"{SKELETON}/{g}", indexes=index,
-                             columns=rr.LineStrips3D.columns(strips=flat).partition(lengths))
+                             columns=rr.LineStrips3D.columns(
+                                 strips=_strips(rr.components.LineStrip3DBatch, flat)
+                             ).partition(lengths))
     if face_landmarks is not None:
         flat, lengths = _rows(face_landmarks)
         rec.send_columns(FACE_LANDMARKS, indexes=index,
@@ -349,16 +378,26 @@ def log_ensrm_heatmaps(rec: rr.RecordingStream, region_name: str, frame_indices:
     """
     ran = np.asarray(ran, dtype=bool)
     colours, tile = ensrm_colours(matrices), not_run_tile()  # all frames in one pass
-    images = [c if r else tile for c, r in zip(colours, ran, strict=True)]
-    shapes = {im.shape[:2] for im in images}
-    format_of = {(h, w): rr.components.ImageFormat(width=w, height=h, color_model="RGB",
-                                                   channel_datatype="U8")
-                 for h, w in shapes}  # one per image size, not one per frame
-    formats = [format_of[im.shape[:2]] for im in images]
+    # the columns as arrow arrays (the SDK converts a list of images one by one): the
+    # buffers end to end with their offsets, and each distinct format (a heatmap's, the
+    # tile's) once, taken per frame
+    sizes = np.where(ran, colours[0].size if len(colours) else 0, tile.size)
+    offsets = pa.array(np.concatenate([[0], np.cumsum(sizes)]).astype(np.int32))
+    pixels = (colours.reshape(-1) if ran.all()
+              else np.concatenate([(c if r else tile).reshape(-1)
+                                   for c, r in zip(colours, ran, strict=True)]))
+    buffers = pa.ListArray.from_arrays(offsets, pa.array(pixels, type=pa.uint8()),
+                                       type=_IMAGE_BUFFER)
+    shapes = [colours.shape[1:3], tile.shape[:2]]
+    formats = rr.components.ImageFormatBatch([
+        rr.components.ImageFormat(width=w, height=h, color_model="RGB", channel_datatype="U8")
+        for h, w in shapes]).as_arrow_array().take(pa.array(np.where(ran, 0, 1)))
+    nearest = rr.components.MagnificationFilterBatch(["Nearest"]).as_arrow_array()
     rec.send_columns(f"heatmaps/{region_name}", indexes=_time_columns(frame_indices, times_s),
-                     columns=rr.Image.columns(buffer=[im.reshape(-1) for im in images],
-                                              format=formats,
-                                              magnification_filter=["Nearest"] * len(images)))
+                     columns=rr.Image.columns(
+                         buffer=buffers, format=formats,
+                         magnification_filter=nearest.take(pa.array(np.zeros(len(ran),
+                                                                             np.int64)))))
 
 
 def has_face(points: ArrayLike) -> np.ndarray:
@@ -417,7 +456,8 @@ def log_landmarks_2d_frames(rec: rr.RecordingStream, frame_indices: ArrayLike,
         send(VIDEO_REPROJECTED, has_fit, points(on_fit, has_fit, fit))
         i, j = np.nonzero(both)
         strips = np.stack([pts[i, j, :2], fit[i, j]], axis=1).astype(np.float32)
-        send(VIDEO_RESIDUALS, has_fit, rr.LineStrips2D.columns(strips=strips).partition(
+        send(VIDEO_RESIDUALS, has_fit, rr.LineStrips2D.columns(
+            strips=_strips(rr.components.LineStrip2DBatch, strips)).partition(
             both[has_fit].sum(axis=1)))
     no_face, no_fit = ~face, ~has_fit
     for path, keep in ((VIDEO_LANDMARKS, no_face), (VIDEO_OCCLUDED, no_face),
