@@ -258,7 +258,8 @@ def test_a_block_writes_the_bytes_frame_by_frame_writes(tmp_path: Path, suffix: 
     values[:6] = [[0.0, -0.0, 1.0], [10.0, 1e16, 1e-05], [0.1, 2.5, -123.0],
                   [5e-324, 1e22, 0.30000000000000004], [100.0, -10.0, 0.0], [1.0, 1.0, 1.0]]
     frames, times = np.arange(3, 43), np.arange(40) / 30.0
-    extras = [{"regions": {"mouth": "ok"}, "gaze": {"right": [0.0, 0.1, -1.0]}}] * 40
+    extras = [{"regions": {"mouth": "ok"}, "gaze": {"right": [0.0, 0.1, -1.0]},
+               "identity": {"coefficients": [0.5, -1e-05], "keyframes": 3}}] * 30 + [{}] * 10
     one, block = tmp_path / f"one{suffix}", tmp_path / f"block{suffix}"
     with channel_writer(one, names, 1 / 30) as w:
         for f, t, v, e in zip(frames, times, values, extras, strict=True):
