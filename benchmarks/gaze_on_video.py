@@ -13,6 +13,7 @@ counts); beside it each method's head-pose and jaw error and its time per frame 
 the hold policy the refinement carries the person's identity from frame to frame).
 
     python benchmarks/gaze_on_video.py [--sequences 20] [--seconds 10] [--noise 0.015]
+        [--fast]    # without the --refine rows (tens of ms a frame each)
 """
 
 from __future__ import annotations
@@ -30,14 +31,16 @@ from mocapnet_total.smoothing import OneEuroConfig
 FPS = 30.0
 SIZE = (1280, 720)
 CAMERA = VIDEO_CAMERA
-METHODS = {"one frame at a time": {},
+RAW = {"gaze_filter": None}  # "one frame at a time": without the default gaze filter
+METHODS = {"one frame at a time": RAW,
+           "the default (its gaze filter)": {},
            "--smooth (One Euro, default)": {"smoothing": OneEuroConfig()},
            "One Euro, min_cutoff 0.5 Hz": {"smoothing": OneEuroConfig(min_cutoff=0.5)},
            "--refine 3 --policy neutral (every frame from the mean face)":
-               {"refine": 3, "policy": "neutral"},
-           "--refine 3, one frame at a time": {"refine": 3},
+               {"refine": 3, "policy": "neutral", **RAW},
+           "--refine 3, one frame at a time": {"refine": 3, **RAW},
            "--refine 3 --smooth": {"refine": 3, "smoothing": OneEuroConfig()},
-           "--refine 6, one frame at a time": {"refine": 6},
+           "--refine 6, one frame at a time": {"refine": 6, **RAW},
            "--refine 6 --smooth": {"refine": 6, "smoothing": OneEuroConfig()}}
 
 
@@ -47,13 +50,15 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--noise", type=float, default=0.015, help="σ per axis, of d_outer")
     ap.add_argument("--seed", type=int, default=31)
+    ap.add_argument("--fast", action="store_true", help="leave out the --refine rows")
     args = ap.parse_args()
+    methods = {k: v for k, v in METHODS.items() if not (args.fast and "refine" in v)}
     rng = np.random.default_rng(args.seed)
     frames = int(args.seconds * FPS)
-    errors = {k: [] for k in METHODS}
-    head = {k: [] for k in METHODS}
-    jaw = {k: [] for k in METHODS}
-    seconds = dict.fromkeys(METHODS, 0.0)
+    errors = {k: [] for k in methods}
+    head = {k: [] for k in methods}
+    jaw = {k: [] for k in methods}
+    seconds = dict.fromkeys(methods, 0.0)
     settled = []
     for _ in range(args.sequences):
         v = synthetic_video(rng, frames, noise=args.noise, fps=FPS)
@@ -61,7 +66,7 @@ def main() -> None:
         jaw_true = v.channel("jaw_Xrotation")
         times = np.arange(frames) / FPS
         settled.append(since >= int(0.2 * FPS))
-        for name, options in METHODS.items():
+        for name, options in methods.items():
             fc = FaceCapture(**options)
             start = time.perf_counter()
             b = fc.process_batch(pts, SIZE, CAMERA, times)

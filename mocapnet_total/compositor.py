@@ -31,7 +31,7 @@ from mocapnet_total.face.capture import FaceCapture
 from mocapnet_total.progress import progress as progress_bar
 from mocapnet_total.safe_write import check_new
 from mocapnet_total.sinks import CaptureBatch, Outputs, Sink, SinkContext, open_sinks
-from mocapnet_total.smoothing import OneEuroConfig
+from mocapnet_total.smoothing import GAZE_FILTER, OneEuroConfig
 from mocapnet_total.sources.frames import Frame, FrameSource
 from mocapnet_total.textio import count
 
@@ -78,6 +78,7 @@ class CaptureSettings:
     policy: Literal["hold", "neutral"] = "hold"
     eyes_together: bool = False
     smooth: bool = False
+    raw_gaze: bool = False  # no One Euro filter on the gaze channels of a video
     refine: int = 0
     refine_for: Literal["pose", "armature"] = "pose"
     models: str | None = None  # a folder from 'mocapnet-total train'; None: the shipped
@@ -92,6 +93,7 @@ class CaptureSettings:
         """A FaceCapture with these settings (loading its three networks)."""
         return FaceCapture(self.models, policy=self.policy, eyes_together=self.eyes_together,
                            smoothing=OneEuroConfig() if self.smooth else None,
+                           gaze_filter=None if self.raw_gaze else GAZE_FILTER,
                            refine=self.refine, refine_for=self.refine_for,
                            precision=self.precision)
 

@@ -56,6 +56,10 @@ def capture_options(p: argparse.ArgumentParser, viewer: bool = True) -> None:
     p.add_argument("--eyes-together", action="store_true",
                    help="fill an occluded eye from the visible one")
     p.add_argument("--smooth", action="store_true", help="One Euro filter over time")
+    p.add_argument("--raw-gaze", action="store_true",
+                   help="the gaze channels as the networks give them: no One Euro filter "
+                        "(on by default for video; a fixation's gaze is single-frame noise "
+                        "around a still value)")
     p.add_argument("--refine", type=int, default=0, metavar="N",
                    help="refine each frame by N rig least-squares evaluations from the "
                         "network's answer: much better head pose and jaw, at tens of times "
@@ -158,6 +162,7 @@ def settings_from(args: argparse.Namespace) -> CaptureSettings:
         parts=check_parts(p.strip() for p in args.parts.split(",") if p.strip()),
         camera=None if camera is None else (camera.fx, camera.fy, camera.cx, camera.cy),
         policy=args.policy, eyes_together=args.eyes_together, smooth=args.smooth,
+        raw_gaze=args.raw_gaze,
         refine=args.refine, refine_for=args.refine_for, models=args.models,
         precision=args.precision, image_size=getattr(args, "image_size", None),
         image_every=getattr(args, "rrd_image_every", 1))

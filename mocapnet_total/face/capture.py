@@ -60,7 +60,7 @@ from mocapnet_total.face.tasks import (
     mirror_signs,
 )
 from mocapnet_total.landmarks import N_FACE, OCCLUSION_THRESHOLD, occlude_far_points
-from mocapnet_total.smoothing import OneEuro, OneEuroConfig
+from mocapnet_total.smoothing import GAZE_FILTER, OneEuro, OneEuroConfig
 
 __all__ = ["DEFAULT_TRANSLATION", "FaceBatch", "FaceCapture", "FaceResult", "Policy",
            "RefineFor", "gaze_target", "reproject"]
@@ -144,7 +144,10 @@ class FaceCapture:
     an earlier frame (video), "neutral" sets its channels to 0. ``eyes_together`` fills
     an occluded eye from the visible one (gaze copied, lids and brows mirrored).
     ``smoothing`` (a One Euro config) filters channels over time, after the refinement
-    when both are on; off by default.
+    when both are on; off by default. ``gaze_filter`` filters the gaze channels alone
+    that way on video (the hold policy; by default
+    :data:`~mocapnet_total.smoothing.GAZE_FILTER`; None: the networks' gaze as it is):
+    a fixation's single-frame gaze is noise around a still value.
     ``refine`` > 0 runs that many least-squares evaluations of the rig (pose, every
     channel and the identity) from the network's answer on each frame whose head region
     ran: far more accurate head pose (the identity is estimated, not assumed), at
@@ -179,7 +182,8 @@ class FaceCapture:
                  max_missing: float = MAX_MISSING, policy: Policy = "hold",
                  eyes_together: bool = False, smoothing: OneEuroConfig | None = None,
                  threads: int = 1, refine: int = 0, refine_for: RefineFor = "pose",
-                 precision: Precision | Literal["auto"] = "auto", person: bool = True) -> None:
+                 precision: Precision | Literal["auto"] = "auto", person: bool = True,
+                 gaze_filter: OneEuroConfig | None = GAZE_FILTER) -> None:
         if policy not in ("hold", "neutral"):
             raise InputError(f"policy must be 'hold' or 'neutral', got {policy!r}")
         if not 0.0 <= threshold <= 1.0:
@@ -226,6 +230,10 @@ class FaceCapture:
         self._centre = centre_points()
         self._mirror_signs = mirror_signs().astype(np.float64)
         self._smoothing = None if smoothing is None else OneEuro(smoothing)
+        # video only (stills have no time), and not twice where everything is smoothed
+        self._gaze_filter = (OneEuro(gaze_filter) if gaze_filter is not None
+                             and policy == "hold" and smoothing is None else None)
+        self._gaze_cols = [self._col[c] for c in sorted(_GAZE)]
         self.reset()
 
     def reset(self) -> None:
@@ -235,8 +243,10 @@ class FaceCapture:
         self._person = PersonEstimate.new()  # the face learnt from this video so far
         self._identity_sum: np.ndarray | None = None  # refinement: identities fitted so far
         self._identity_frames = 0
-        if self._smoothing is not None:
-            self._smoothing.reset()
+        self._frames = 0  # frames since reset: the filters' clock without timestamps
+        for f in (self._smoothing, self._gaze_filter):
+            if f is not None:
+                f.reset()
 
     # ----------------------------------------------------------------------------------
     def process(self, points: np.ndarray, image_size: tuple[float, float],
@@ -331,12 +341,18 @@ class FaceCapture:
         if self.refine > 0:
             translation = self._translation(pts, rotation, intr, pose)
             self._refine(pts, values, rotation, translation, intr, status["head"] == "ok")
-        # 7. smoothing over time (refined values included), then the head's pose from it
+        # 7. smoothing over time (refined values included), then the head's pose from it;
+        # else, on video, the gaze's filter alone
+        # without timestamps, 30 fps counted from reset(), so any batch split agrees
+        times = ((self._frames + np.arange(n, dtype=float)) / 30.0 if timestamps is None
+                 else np.asarray(timestamps, dtype=float))
+        self._frames += n
         if self._smoothing is not None:
-            times = (np.arange(n, dtype=float) / 30.0 if timestamps is None
-                     else np.asarray(timestamps, dtype=float))
             values = self._smoothing.run(values, times)
             rotation = head_rotation_from_neck1(values[:, head])
+        elif self._gaze_filter is not None:
+            gaze_cols = self._gaze_cols
+            values[:, gaze_cols] = self._gaze_filter.run(values[:, gaze_cols], times)
         if self.refine == 0:  # the refinement fitted its own translation
             translation = self._translation(pts, rotation, intr, pose)
         # 8. gaze and hip positions
