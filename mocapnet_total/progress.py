@@ -70,7 +70,7 @@ class LineProgress(Generic[T]):
             self._line(time.monotonic())
 
     def __iter__(self) -> Iterator[T]:
-        for item in self.iterable or ():
+        for item in () if self.iterable is None else self.iterable:  # an array has no truth
             yield item
             self.update()
         self.close()

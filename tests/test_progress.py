@@ -44,3 +44,15 @@ def test_a_known_total_gives_the_time_left_and_the_description_can_change() -> N
     line = out.getvalue().splitlines()[0]
     assert line.startswith("batch 1/4 files: 25/100 frames (25%)")
     assert line.endswith("about 30 s left"), line
+
+
+def test_an_array_iterates_row_by_row() -> None:
+    """``evaluate real`` feeds a sequence's (N, 70, 3) faces: an array has no truth value,
+    and with stderr not a terminal this crashed the command."""
+    import numpy as np
+
+    faces = np.zeros((5, 70, 3))
+    out = io.StringIO()
+    rows = list(LineProgress(faces, desc="real", unit="face", file=out, every=1e9))
+    assert len(rows) == 5 and rows[0].shape == (70, 3)
+    assert "real: 5/5" in out.getvalue()

@@ -295,17 +295,15 @@ class FaceCapture:
             head_camera, head_ran = ray @ head_rotation_from_neck1(out[ok]), ok
         # 2. the head's pose against the person's face (learnt over the video), and the
         # landmarks with the person's shape taken out: what the other networks read
-        # 3. (begun) on a large batch the eye and mouth networks run in the pool on each
-        # stretch of frames as soon as the tracking has finished it
+        # (3 begins: on a large batch the eyes and mouth run in the pool per stretch tracked)
         pieces: list[Future[_RegionOutputs]] = []
+        pool = self._pool if n >= _PARALLEL_MIN_FRAMES else None
 
         def ready(_: slice, points: np.ndarray) -> None:
-            assert self._pool is not None
-            pieces.extend(self._pool.submit(self._run_serial, points[i:i + _PIECE],
-                                            ("reye", "mouth"))
-                          for i in range(0, len(points), _PIECE))
+            pieces.extend(pool.submit(self._run_serial, points[i:i + _PIECE], ("reye", "mouth"))
+                          for i in range(0, len(points), _PIECE) if pool is not None)
 
-        pipelined = self._pool is not None and n >= _PARALLEL_MIN_FRAMES
+        pipelined = pool is not None
         if self.person:
             pose = track(self._person, pts, intr, head_camera, head_ran, self.threshold,
                          video=self.policy == "hold", ready=ready if pipelined else None)
