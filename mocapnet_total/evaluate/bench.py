@@ -327,7 +327,7 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
     out["single_frame"].update(person["single_frame"])
     batch8 = FaceCapture(threads=threads, precision="int8")
     batch32 = FaceCapture(threads=threads, precision="fp32")
-    batch = batch32 if default == "fp32" else batch8  # the compositor's and writers
+    batch = batch32 if default == "fp32" else batch8  # the default: compositor, writers
     out["throughput_fps"] = {
         "FaceCapture.process_batch": _throughput(lambda: batch8.process_batch(pts, SIZE),
                                                  frames),

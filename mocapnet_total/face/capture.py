@@ -300,8 +300,10 @@ class FaceCapture:
         pool = self._pool if n >= _PARALLEL_MIN_FRAMES else None
 
         def ready(_: slice, points: np.ndarray) -> None:
-            pieces.extend(pool.submit(self._run_serial, points[i:i + _PIECE], ("reye", "mouth"))
-                          for i in range(0, len(points), _PIECE) if pool is not None)
+            if pool is not None:
+                pieces.extend(pool.submit(self._run_serial, points[i:i + _PIECE],
+                                          ("reye", "mouth"))
+                              for i in range(0, len(points), _PIECE))
 
         pipelined = pool is not None
         if self.person:
@@ -423,21 +425,14 @@ class FaceCapture:
         return {r: v for name in names for r, v in self._run_model(name, desc).items()}
 
     def _run_models(self, pts: np.ndarray, names: Sequence[str]) -> _RegionOutputs:
-        """These models' regions. A small batch takes one eNSRM pass for all of them,
-        then a network call each; on a large batch the models run side by side in
-        threads, each with its own regions' pass (numpy and onnxruntime release the GIL),
-        so two cores share the work. The descriptors are the same bits either way."""
+        """These models' regions: a small batch in this thread, a large one's frames in
+        halves side by side in the pool (numpy and onnxruntime release the GIL), so two
+        cores share the work. The descriptors are the same bits either way."""
         if self._pool is None or len(pts) < _PARALLEL_MIN_FRAMES:
             return self._run_serial(pts, names)
-        if len(names) == 1:  # one model: its frames in halves, side by side
-            name, half = names[0], len(pts) // 2
-            a, b = self._pool.map(
-                lambda part: self._run_model(name, self._descriptors(part, names)),
-                (pts[:half], pts[half:]))
-            return _joined_outputs([a, b])
-        parts = list(self._pool.map(
-            lambda name: self._run_model(name, self._descriptors(pts, (name,))), names))
-        return {r: v for part in parts for r, v in part.items()}
+        half = len(pts) // 2
+        return _joined_outputs(list(self._pool.map(lambda part: self._run_serial(part, names),
+                                                   (pts[:half], pts[half:]))))
 
     def _validate(self, points: np.ndarray) -> np.ndarray:
         try:
