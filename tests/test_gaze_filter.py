@@ -85,7 +85,7 @@ def test_one_euro_run_has_the_bits_of_frame_by_frame_calls(channels: int) -> Non
     assert many(x[0], 20.0).tolist() == one(x[0], 20.0).tolist()  # the same state after
 
 
-def test_raw_gaze_on_the_cli_turns_the_filter_off(tmp_path: Path) -> None:
+def test_raw_gaze_on_the_cli_turns_the_filter_off(tmp_path: Path, watchdog: None) -> None:
     sample = samples_dir() / "landmarks" / "single_face.jsonl.gz"
     out = {k: tmp_path / f"{k}.jsonl" for k in ("filtered", "raw")}
     for name, extra in (("filtered", []), ("raw", ["--raw-gaze"])):
