@@ -24,6 +24,7 @@ import numpy as np
 
 from mocapnet_total.camera import CAMERA_FROM_BVH
 from mocapnet_total.face.capture import FaceCapture
+from mocapnet_total.face.channels import GAZE
 from mocapnet_total.face.rig import align_to_rig, eye_directions, load_rig, rig_with_shape
 from mocapnet_total.face.sampling import VIDEO_CAMERA, synthetic_video
 from mocapnet_total.geometry import vector_angle
@@ -34,7 +35,6 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "benchmarks"))
 import unseen_faces as U  # noqa: E402
 
-GAZE = ("eye.r_Xrotation", "eye.r_Yrotation", "eye.l_Xrotation", "eye.l_Yrotation")
 FILTERS = {"none": None, "1.5 / 0.02": OneEuroConfig(1.5, 0.02),
            "1.0 / 0.05": OneEuroConfig(1.0, 0.05), "1.5 / 0.05": OneEuroConfig(1.5, 0.05),
            "1.5 / 0.1": OneEuroConfig(1.5, 0.1), "1.5 / 0.3": OneEuroConfig(1.5, 0.3)}
@@ -48,7 +48,7 @@ def filtered(values: np.ndarray, names: list[str], times: np.ndarray,
              config: OneEuroConfig | None) -> np.ndarray:
     out = values.copy()
     if config is not None:
-        cols = [names.index(c) for c in sorted(GAZE)]  # FaceCapture's order
+        cols = [names.index(c) for c in GAZE]  # FaceCapture's order
         out[:, cols] = OneEuro(config).run(values[:, cols], times)
     return out
 

@@ -12,13 +12,13 @@ import pytest
 from mocapnet_total.channel_files import read_channels
 from mocapnet_total.cli import EXIT_OK, main
 from mocapnet_total.face.capture import FaceCapture
+from mocapnet_total.face.channels import GAZE
 from mocapnet_total.face.sampling import VIDEO_CAMERA, synthetic_video
 from mocapnet_total.geometry import vector_angle
 from mocapnet_total.shipped import samples_dir
 from mocapnet_total.smoothing import OneEuro, OneEuroConfig
 
 SIZE = (1280, 720)
-GAZE = ("eye.r_Xrotation", "eye.r_Yrotation", "eye.l_Xrotation", "eye.l_Yrotation")
 
 
 @pytest.fixture(scope="module")

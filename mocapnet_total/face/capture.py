@@ -81,7 +81,6 @@ def _one_blas_thread() -> AbstractContextManager[object]:
     costs ~25 µs, so single frames and small batches go without it."""
     return _BLAS.limit(limits=1, user_api="blas")
 DEFAULT_TRANSLATION = np.array([0.0, 0.0, 0.6])  # metres: where a never-seen head is put
-_GAZE = {"eye.r_Xrotation", "eye.r_Yrotation", "eye.l_Xrotation", "eye.l_Yrotation"}
 _MODEL_REGIONS = {"head": ("head",), "reye": ("reye", "leye"), "mouth": ("mouth",)}
 """The regions each model reads: the right-eye model reads both eyes."""
 
@@ -233,7 +232,7 @@ class FaceCapture:
         # video only (stills have no time), and not twice where everything is smoothed
         self._gaze_filter = (OneEuro(gaze_filter) if gaze_filter is not None
                              and policy == "hold" and smoothing is None else None)
-        self._gaze_cols = [self._col[c] for c in sorted(_GAZE)]
+        self._gaze_cols = [self._col[c] for c in ch.GAZE]
         self.reset()
 
     def reset(self) -> None:
@@ -462,7 +461,7 @@ class FaceCapture:
 
     def _fill_eye(self, values: np.ndarray, status: dict[str, np.ndarray]) -> None:
         right, left = self._out_cols["reye"], self._out_cols["leye"]
-        signs = np.array([1.0 if n in _GAZE else ch.BY_NAME[n].mirror_sign
+        signs = np.array([1.0 if n in ch.GAZE else ch.BY_NAME[n].mirror_sign
                           for n in TASKS["reye"].channels])
         for src, dst, s_name, d_name in ((right, left, "reye", "leye"),
                                          (left, right, "leye", "reye")):
@@ -525,7 +524,7 @@ class FaceCapture:
                 n_fixed = 6 + len(channels)
                 hold = np.zeros(n_fixed, dtype=bool)
                 hold[:6] = True
-                hold[6:] = [name in _GAZE for name in channels]
+                hold[6:] = [name in ch.GAZE for name in channels]
                 channels = fit_face(pts[i], Camera(*intr[i]), self.rig, identity=False,
                                     initial=fit.params[:n_fixed], max_nfev=self.refine,
                                     hold=hold).channels

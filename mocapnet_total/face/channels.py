@@ -169,6 +169,10 @@ BY_NAME: dict[str, ChannelSpec] = {c.name: c for c in CHANNELS}
 NAMES: tuple[str, ...] = tuple(c.name for c in CHANNELS)
 EXPRESSION: tuple[ChannelSpec, ...] = EYE + MOUTH
 """Channels posed by the rig under the head (everything but head pose)."""
+GAZE: tuple[str, ...] = ("eye.l_Xrotation", "eye.l_Yrotation", "eye.r_Xrotation",
+                         "eye.r_Yrotation")
+"""The channels that turn the eyeballs (where they look), as opposed to the lids and
+brows: copied, not mirrored, between eyes, and what the gaze filter smooths."""
 
 
 def region_channels(region: str) -> tuple[ChannelSpec, ...]:
