@@ -11,7 +11,7 @@ whose written frames all load (with a ``BvhFrameCountWarning``). Joints it opens
 from __future__ import annotations
 
 import os
-from collections.abc import Collection, Mapping
+from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import BinaryIO
 
@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mocapnet_total.armature import Armature, Joint
 from mocapnet_total.closing import Closing
-from mocapnet_total.textio import StrPath, format_number
+from mocapnet_total.textio import StrPath, cut_zeros, format_number
 
 __all__ = ["OFFSET_WIDTH", "BvhWriter", "check_frame_time", "check_frames", "format_header",
            "format_rows"]
@@ -29,7 +29,8 @@ __all__ = ["OFFSET_WIDTH", "BvhWriter", "check_frame_time", "check_frames", "for
 _COUNT_WIDTH = 12
 
 
-def format_rows(frames: NDArray[np.float64]) -> str:
+def format_rows(frames: NDArray[np.float64],
+                texts: Mapping[int, Sequence[str]] | None = None) -> str:
     """MOTION lines for ``frames``: each value as :func:`format_number` writes it, but a
     whole block at once, every float formatted by ``repr`` in C, then ".0" cut before
     each separator (shortest-repr text never ends in 0 after the point otherwise).
@@ -37,18 +38,28 @@ def format_rows(frames: NDArray[np.float64]) -> str:
 
     Where many columns are +0 on every row of the block (the body at rest under a face,
     92 % of the 498 columns on face rows), one ``%`` of a row template with those as a
-    literal "0" formats only the others: 3.3× the speed of the list's ``repr`` there.
+    literal "0" formats only the others: 3.3× the speed of the list's ``repr`` there;
+    ``texts`` gives some columns' ``repr`` per row, already made (a capture formats its
+    face values once for every writer: :func:`~mocapnet_total.textio.float_texts`).
     Otherwise ``repr`` of the block's list, which is 15 % faster than the template on
     dense rows; where most values are exactly 0 those are made ints first, so they skip
     float formatting."""
     if not frames.size:
         return "\n" * len(frames)
+    _check_texts(frames, texts or {})
     zero = (frames == 0) & ~np.signbit(frames)  # -0.0 stays a float: it prints "-0"
     still = zero.all(axis=0)
     if still.mean() > _MOSTLY_ZERO:
-        row = " ".join(["0" if s else "%r" for s in still.tolist()]) + "\n"
-        text = (row * len(frames)) % tuple(frames[:, ~still].ravel().tolist())
-        return text.replace(".0 ", " ").replace(".0\n", "\n")
+        texts = {c: t for c, t in (texts or {}).items() if not still[c]}
+        row = " ".join(["0" if s else "%s" if c in texts else "%r"
+                        for c, s in enumerate(still.tolist())]) + "\n"
+        moving = np.flatnonzero(~still)
+        table = np.empty((len(frames), len(moving)), dtype=object)
+        table[:] = frames[:, moving]
+        for k, c in enumerate(moving.tolist()):
+            if c in texts:
+                table[:, k] = texts[c]
+        return cut_zeros((row * len(frames)) % tuple(table.ravel().tolist()), " ")
     if zero.mean() > _MOSTLY_ZERO:
         values = frames.astype(object)
         values[zero] = 0
@@ -57,6 +68,15 @@ def format_rows(frames: NDArray[np.float64]) -> str:
         rows = frames.tolist()
     text = repr(rows).replace(".0,", ",").replace(".0]", "]")
     return text[2:-2].replace("], [", "\n").replace(", ", " ") + "\n"
+
+
+def _check_texts(frames: NDArray[np.float64], texts: Mapping[int, Sequence[str]]) -> None:
+    """Texts made elsewhere must be a column's: one a row, the first and the last
+    reading back as its values (a cheap check that catches another column's)."""
+    for c, t in texts.items():
+        if len(t) != len(frames) or float(t[0]) != frames[0, c] or \
+                float(t[-1]) != frames[-1, c]:
+            raise ValueError(f"the texts given for column {c} are not its values")
 
 
 _MOSTLY_ZERO = 0.25  # above this share of exact zeros (or still columns) a detour pays
@@ -186,14 +206,16 @@ class BvhWriter(Closing):
         """Whether :meth:`close` has run."""
         return self._file is None
 
-    def write(self, frames: ArrayLike) -> None:
-        """Append one frame (n_channels,) or several (F, n_channels), then flush."""
+    def write(self, frames: ArrayLike, texts: Mapping[int, Sequence[str]] | None = None
+              ) -> None:
+        """Append one frame (n_channels,) or several (F, n_channels), then flush;
+        ``texts``: some columns' values as text, already made (:func:`format_rows`)."""
         if self._file is None:
             raise ValueError(f"BvhWriter for {self.path} is closed")
         values = check_frames(frames, self.armature)
         if not len(values):
             return
-        self._file.write(format_rows(values).encode("ascii"))
+        self._file.write(format_rows(values, texts).encode("ascii"))
         self._flush()
         self.frames_written += len(values)
 

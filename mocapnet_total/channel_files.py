@@ -41,9 +41,12 @@ from mocapnet_total.closing import Closing
 from mocapnet_total.errors import InputError, InputWarning
 from mocapnet_total.textio import (
     StrPath,
+    cut_zeros,
     finite_floats,
+    float_texts,
     format_number,
     is_finite_number,
+    json_columns,
     read_bytes,
 )
 
@@ -243,9 +246,16 @@ class _ChannelWriter(Closing):
         self.frames_written += 1
 
     def write_block(self, frames: ArrayLike, times: ArrayLike, values: ArrayLike,
-                    extras: Sequence[dict[str, Any]] | None = None) -> None:
+                    extras: Sequence[dict[str, Any]] | Mapping[str, Any] | None = None, *,
+                    texts: Sequence[str] | None = None) -> None:
         """Append several frames (F,), their times (F,) and values (F, C) in one write and
-        one flush: the same bytes as :meth:`write` frame by frame, formatted faster."""
+        one flush: the same bytes as :meth:`write` frame by frame, formatted faster.
+
+        ``extras``: each frame's extra fields, as one dict a frame or as columns (a
+        mapping whose leaves are arrays over the frames, :func:`~mocapnet_total.textio.
+        json_columns`; frame ``i`` gets ``leaf[i].tolist()``). ``texts``: what
+        ``float_texts(np.c_[times, values])`` gives, where the caller formatted the
+        batch once for several writers."""
         frames = np.asarray(frames, dtype=np.int64).reshape(-1)
         times = np.asarray(times, dtype=np.float64).reshape(-1)
         values = np.asarray(values, dtype=np.float64).reshape(len(frames), -1)
@@ -263,14 +273,19 @@ class _ChannelWriter(Closing):
         if values.shape[1] != len(self.names) or not np.isfinite(values).all():
             for row in values:  # the per-frame check names the problem
                 self._values(row)
-        self._emit(self._rows(frames, times, values, extras or [{}] * len(frames)))
+        if texts is None:
+            texts = float_texts(np.c_[times, values])
+        elif len(texts) != values.size + len(frames):
+            raise ValueError(f"{len(texts)} texts for {len(frames)} frames of "
+                             f"{len(self.names)} channels and a time")
+        self._emit(self._rows(frames, texts, values, extras))
         self._last_frame = int(frames[-1])
         self.frames_written += len(frames)
 
-    def _rows(self, frames: NDArray[np.int64], times: NDArray[np.float64],
-              values: NDArray[np.float64], extras: Sequence[dict[str, Any]]) -> str:
-        return "\n".join(self._row(int(f), float(t), v, e)
-                         for f, t, v, e in zip(frames, times, values, extras, strict=True))
+    def _rows(self, frames: NDArray[np.int64], texts: Sequence[str],
+              values: NDArray[np.float64],
+              extras: Sequence[dict[str, Any]] | Mapping[str, Any] | None) -> str:
+        raise NotImplementedError
 
     @property
     def closed(self) -> bool:
@@ -302,13 +317,11 @@ class ChannelCsvWriter(_ChannelWriter):
              extra: dict[str, Any]) -> str:
         return ",".join((str(frame), format_number(t), *map(format_number, values.tolist())))
 
-    def _rows(self, frames: NDArray[np.int64], times: NDArray[np.float64],
-              values: NDArray[np.float64], extras: Sequence[dict[str, Any]]) -> str:
-        # repr formats every float in C; ".0" before a separator is what format_number
-        # cuts (shortest-repr text never otherwise ends in 0 after the point)
-        text = repr(np.c_[times, values].tolist()).replace(".0,", ",").replace(".0]", "]")
-        rows = text[2:-2].replace(", ", ",").split("],[")
-        return "\n".join(f"{f},{row}" for f, row in zip(frames.tolist(), rows, strict=True))
+    def _rows(self, frames: NDArray[np.int64], texts: Sequence[str],
+              values: NDArray[np.float64],
+              extras: Sequence[dict[str, Any]] | Mapping[str, Any] | None) -> str:
+        row = "%d," + ",".join(["%s"] * (len(self.names) + 1))
+        return _fill(row, frames, texts, cut=",")
 
 
 class ChannelJsonlWriter(_ChannelWriter):
@@ -324,12 +337,45 @@ class ChannelJsonlWriter(_ChannelWriter):
 
     def _row(self, frame: int, t: float, values: NDArray[np.float64],
              extra: dict[str, Any]) -> str:
-        clash = [k for k in extra if k in _FRAME_KEYS]
-        if clash:
-            raise ValueError(f"extra keys {clash} clash with the frame's own keys")
+        _check_extra_keys(extra)
         obj = {"frame": frame, "t": t,
                "channels": dict(zip(self.names, values.tolist(), strict=True)), **extra}
         return json.dumps(obj, separators=(",", ":"), allow_nan=False, default=_jsonable)
+
+    def _rows(self, frames: NDArray[np.int64], texts: Sequence[str],
+              values: NDArray[np.float64],
+              extras: Sequence[dict[str, Any]] | Mapping[str, Any] | None) -> str:
+        if extras is not None and not isinstance(extras, Mapping):  # a dict a frame
+            return "\n".join(self._row(int(f), float(t), v, e) for f, t, v, e in
+                             zip(frames, texts[::len(self.names) + 1], values, extras,
+                                 strict=True))
+        _check_extra_keys(extras or {})
+        members, leaves = json_columns(extras or {}, len(frames))
+        names = ",".join(json.dumps(n).replace("%", "%%") + ":%s" for n in self.names)
+        row = '{"frame":%d,"t":%s,"channels":{' + names + "}" + \
+            ("," + members if members else "") + "}"
+        return _fill(row, frames, texts, leaves)
+
+
+def _check_extra_keys(extra: Mapping[str, Any]) -> None:
+    clash = [k for k in extra if k in _FRAME_KEYS]
+    if clash:
+        raise ValueError(f"extra keys {clash} clash with the frame's own keys")
+
+
+def _fill(row: str, frames: NDArray[np.int64], texts: Sequence[str],
+          leaves: Sequence[Sequence[str]] = (), cut: str | None = None) -> str:
+    """``row`` (a ``%`` template) once per frame, filled with the frame number, its
+    ``texts`` (time and channels) and each leaf's text, as one ``%`` in C; ``cut``:
+    the separator before which ".0" goes (:func:`~mocapnet_total.textio.cut_zeros`)."""
+    n = len(frames)
+    table = np.empty((n, 1 + len(texts) // n + len(leaves)), dtype=object)
+    table[:, 0] = frames.tolist()
+    table[:, 1:1 + len(texts) // n] = np.array(texts, dtype=object).reshape(n, -1)
+    for k, leaf in enumerate(leaves):
+        table[:, table.shape[1] - len(leaves) + k] = leaf
+    text = "\n".join([row] * n) % tuple(table.ravel().tolist())
+    return text if cut is None else cut_zeros(text + "\n", cut)[:-1]
 
 
 def channel_writer(path: StrPath, names: Sequence[str], frame_time: float | None = None,

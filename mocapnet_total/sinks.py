@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
@@ -25,6 +26,7 @@ from mocapnet_total.armature import Armature
 from mocapnet_total.bvh import BvhWriter
 from mocapnet_total.camera import Camera
 from mocapnet_total.channel_files import channel_writer
+from mocapnet_total.textio import float_texts
 
 if TYPE_CHECKING:
     from mocapnet_total.face.capture import FaceBatch
@@ -68,6 +70,16 @@ class CaptureBatch:
     frames: Sequence[Frame]
     rows: NDArray[np.float64]  # (n, armature.n_channels): BVH rows on the whole armature
     face: FaceBatch
+
+    @cached_property
+    def times(self) -> NDArray[np.float64]:
+        return np.array([f.t for f in self.frames], dtype=np.float64)
+
+    @cached_property
+    def face_texts(self) -> list[str]:
+        """Each frame's time and face channels as text (:func:`~mocapnet_total.textio.
+        float_texts`), formatted once for every text sink (the CSV and the JSONL)."""
+        return float_texts(np.c_[self.times, self.face.values])
 
 
 @dataclass(frozen=True)
@@ -115,11 +127,28 @@ class BvhSink:
         self._identity: np.ndarray | None = None
         self._writer = BvhWriter(path, ctx.bvh_armature, ctx.frame_time,
                                  patchable=self._face)
+        # the BVH columns that carry a face channel, and which (its texts are shared)
+        face = {n: k for k, n in enumerate(ctx.face_channels)}
+        self._shared = [(j, face[n]) for j, n in enumerate(ctx.bvh_armature.channel_names)
+                        if n in face]
 
     def write(self, batch: CaptureBatch) -> None:
-        self._writer.write(batch.rows[:, self._cols])
+        rows = batch.rows[:, self._cols]
+        self._writer.write(rows, self._texts(rows, batch))
         if self._face and len(batch.face.identity):
             self._identity = batch.face.identity[-1]
+
+    def _texts(self, rows: NDArray[np.float64], batch: CaptureBatch) -> dict[int, list[str]]:
+        """The face channels' texts for the columns that hold them bit for bit (under a
+        body, the neck's angles are the body's)."""
+        if not self._shared or not len(rows):
+            return {}
+        columns, channels = (list(c) for c in zip(*self._shared, strict=True))
+        same = (rows[:, columns].view(np.int64)
+                == batch.face.values[:, channels].view(np.int64)).all(axis=0)
+        stride, texts = len(batch.face.channel_names) + 1, batch.face_texts
+        return {j: texts[1 + c::stride] for j, c, ok in
+                zip(columns, channels, same.tolist(), strict=True) if ok}
 
     def close(self) -> None:
         if self._face and self._identity is not None:
@@ -139,9 +168,10 @@ class ChannelSink:
         self._writer = channel_writer(path, ctx.face_channels, ctx.frame_time)
 
     def write(self, batch: CaptureBatch) -> None:
-        self._writer.write_block([f.index for f in batch.frames], [f.t for f in batch.frames],
+        self._writer.write_block([f.index for f in batch.frames], batch.times,
                                  batch.face.values,
-                                 _extras(batch.face) if self._writer.takes_extras else None)
+                                 _columns(batch.face) if self._writer.takes_extras else None,
+                                 texts=batch.face_texts)
 
     def close(self) -> None:
         self._writer.close()
@@ -299,21 +329,15 @@ def open_sinks(outputs: Outputs, ctx: SinkContext, opened: list[Sink]) -> None:
         opened.append(VmcSink(outputs.vmc, ctx, outputs.vmc_bundled))
 
 
-def _extras(face: FaceBatch) -> list[dict]:
-    """A channel file's per-frame fields besides the channels, for every frame (rounded
-    as whole arrays, then split)."""
-    rotation = np.round(face.head_rotation, 6).tolist()
-    translation = np.round(face.head_translation, 6).tolist()
-    gaze = {k: np.round(v, 6).tolist() for k, v in face.gaze.items()}
-    regions = {k: v.tolist() for k, v in face.regions.items()}
-    identity = np.round(face.identity, 4).tolist()
-    keyframes = face.identity_keyframes.tolist()
-    out = [{"head_rotation": rotation[i], "head_translation": translation[i],
-            "gaze": {k: v[i] for k, v in gaze.items()},
-            "regions": {k: str(v[i]) for k, v in regions.items()}}
-           for i in range(len(rotation))]
-    if len(identity) == len(out):  # the person each frame was solved against
-        for row, coefficients, k in zip(out, identity, keyframes, strict=True):
-            row["identity"] = {"coefficients": coefficients, "keyframes": k}
+def _columns(face: FaceBatch) -> dict:
+    """A channel file's per-frame fields besides the channels, as columns over the
+    frames (:func:`~mocapnet_total.textio.json_columns`): head pose and gaze to 6
+    decimals, what each region did, and the person each frame was solved against."""
+    out: dict = {"head_rotation": np.round(face.head_rotation, 6),
+                 "head_translation": np.round(face.head_translation, 6),
+                 "gaze": {k: np.round(v, 6) for k, v in face.gaze.items()},
+                 "regions": {k: np.asarray(v, dtype=str) for k, v in face.regions.items()}}
+    if len(face.identity) == len(face.values):
+        out["identity"] = {"coefficients": np.round(face.identity, 4),
+                           "keyframes": np.asarray(face.identity_keyframes, dtype=np.int64)}
     return out
-

@@ -519,6 +519,12 @@ def test_block_formatting_is_byte_identical_to_value_by_value(zeros: float,
     assert bvh_writer.format_rows(frames[2:]) == _value_by_value(frames[2:])
     for part in (frames[:1], frames[:0], frames[:3, :0]):  # one row, no rows, no channels
         assert bvh_writer.format_rows(part) == _value_by_value(part)
+    # texts made elsewhere for some columns (a capture's face values, formatted once)
+    given = {c: list(map(repr, frames[2:, c].tolist())) for c in range(0, 40, 3)}
+    assert bvh_writer.format_rows(frames[2:], given) == _value_by_value(frames[2:])
+    given[6] = [repr(v + 1.0) for v in frames[2:, 6].tolist()]  # not its values: refused
+    with pytest.raises(ValueError, match="column 6 are not its values"):
+        bvh_writer.format_rows(frames[2:], given)
 
 
 def test_patchable_offsets_are_filled_in_at_close_and_a_killed_file_keeps_the_old(

@@ -273,3 +273,62 @@ def test_a_block_writes_the_bytes_frame_by_frame_writes(tmp_path: Path, suffix: 
         with pytest.raises(ValueError, match="non-finite values for"):
             w.write_block([50], [2.0], [[np.nan, 0.0, 0.0]])
     assert block.read_bytes() == one.read_bytes()
+
+
+def test_columns_write_the_bytes_a_dict_a_frame_writes(tmp_path: Path) -> None:
+    """The capture's JSONL gets its extra fields as columns over the frames, formatted a
+    block at once, and its time and channel texts made once for CSV, JSONL and BVH: the
+    file is byte for byte what json.dumps of one dict a frame writes, on awkward
+    numbers, nested objects, ints, text that needs escaping and rows that repeat."""
+    from mocapnet_total.textio import float_texts
+
+    names = ["jaw_Xrotation", "odd%name"]
+    n = 12
+    rng = np.random.default_rng(5)
+    values, times = _values(n, 2, seed=4), np.arange(n) / 30.0
+    rotation = rng.normal(size=(n, 3, 3)) * 10.0 ** rng.integers(-6, 6, (n, 3, 3))
+    rotation[1] = [[0.0, -0.0, 1e22], [5e-324, 0.1, 2.5], [1.0, 100.0, -1e-05]]
+    coefficients = np.repeat(rng.normal(size=(3, 4)), 4, axis=0)  # held for 4 frames
+    regions = np.array(["ok", 'say "hi"', "%d é\n"] * 4)
+    columns = {"head_rotation": rotation, "gaze": {"right": rotation[:, 0], "empty":
+                                                  np.zeros((n, 0))},
+               "regions": {"mouth": regions},
+               "identity": {"coefficients": coefficients, "keyframes": np.arange(n) * 7}}
+    frames = np.arange(n) + 3
+    by_frame = [{"head_rotation": rotation[i].tolist(),
+                 "gaze": {"right": rotation[i, 0].tolist(), "empty": []},
+                 "regions": {"mouth": str(regions[i])},
+                 "identity": {"coefficients": coefficients[i].tolist(), "keyframes": 7 * i}}
+                for i in range(n)]
+    one, block = tmp_path / "one.jsonl", tmp_path / "block.jsonl"
+    with channel_writer(one, names, 1 / 30) as w:
+        for f, t, v, e in zip(frames, times, values, by_frame, strict=True):
+            w.write(f, t, v, **e)
+    texts = float_texts(np.c_[times, values])
+    with channel_writer(block, names, 1 / 30) as w:
+        w.write_block(frames[:5], times[:5], values[:5],
+                      {k: _rows(v, slice(0, 5)) for k, v in columns.items()},
+                      texts=texts[:5 * 3])
+        w.write_block(frames[5:], times[5:], values[5:],
+                      {k: _rows(v, slice(5, n)) for k, v in columns.items()})
+        with pytest.raises(ValueError, match="non-finite"):
+            w.write_block([99], [4.0], values[:1], {"gaze": np.full((1, 3), np.nan)})
+        with pytest.raises(ValueError, match="clash"):
+            w.write_block([99], [4.0], values[:1], {"t": np.zeros(1)})
+        with pytest.raises(ValueError, match="not 1 frames"):
+            w.write_block([99], [4.0], values[:1], {"gaze": np.zeros((2, 3))})
+    assert block.read_bytes() == one.read_bytes()
+    csv_one, csv_block = tmp_path / "one.csv", tmp_path / "block.csv"
+    with channel_writer(csv_one, names, 1 / 30) as w:
+        for f, t, v in zip(frames, times, values, strict=True):
+            w.write(f, t, v)
+    with channel_writer(csv_block, names, 1 / 30) as w:
+        w.write_block(frames, times, values, texts=texts)
+        with pytest.raises(ValueError, match="2 texts for 1 frames"):
+            w.write_block([99], [4.0], values[:1], texts=texts[:2])
+    assert csv_block.read_bytes() == csv_one.read_bytes()
+
+
+def _rows(column: object, rows: slice) -> object:
+    return {k: v[rows] for k, v in column.items()} if isinstance(column, dict) \
+        else column[rows]

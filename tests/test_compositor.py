@@ -235,3 +235,32 @@ def test_a_slow_source_is_written_in_batches_of_what_came_within_chunk_seconds(
                            progress=False, on_frames=seen.append)
     assert sum(seen) == 12 and max(seen) <= 4 and len(seen) >= 3, seen
     assert read_channels(tmp_path / "o.csv").frames.tolist() == list(range(12))
+
+
+def test_the_bvh_holds_the_rows_bit_for_bit_where_a_body_moved_face_channels(
+        tmp_path: Path) -> None:
+    """The BVH sink writes the face channels from the texts the batch formatted once for
+    every writer, but only in columns that hold the face's values bit for bit: a channel
+    a body changed (the neck under a body, the hip's position) is its row's value."""
+    from mocapnet_total.camera import default_camera
+    from mocapnet_total.compositor import parts_armature
+    from mocapnet_total.face.capture import FaceCapture
+    from mocapnet_total.sinks import BvhSink, CaptureBatch, SinkContext
+    from mocapnet_total.sources.frames import Frame
+
+    seq = read_landmarks(_sample("single_face.jsonl.gz"))
+    fc = FaceCapture(threads=1)
+    face = fc.process_batch(seq.face[:40], seq.image_size)
+    arm = bvh.default_armature()
+    sub, cols = parts_armature(arm, ("face",))
+    rows = np.zeros((40, arm.n_channels))
+    rows[:, [arm.channel_index(n) for n in fc.channel_names]] = face.values
+    for name in ("neck1_Xrotation", "hip_Yposition"):
+        rows[:, arm.channel_index(name)] += np.linspace(0.1, 3.0, 40)
+    ctx = SinkContext(arm, sub, cols, fc.channel_names, 1 / 30, 30.0, seq.image_size,
+                      "test", default_camera(seq.image_size))
+    frames = [Frame(i, i / 30, seq.face[i]) for i in range(40)]
+    sink = BvhSink(tmp_path / "o.bvh", ctx)
+    sink.write(CaptureBatch(frames, rows, face))
+    sink.close()
+    np.testing.assert_array_equal(bvh.load(tmp_path / "o.bvh").frames, rows[:, cols])

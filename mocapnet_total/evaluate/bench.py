@@ -207,21 +207,24 @@ def _frames(pts: np.ndarray) -> Iterator:
 
 
 def compositor_fps(pts: np.ndarray, fc: FaceCapture, folder: Path | None,
-                   files: Sequence[str] = ("bvh", "csv", "jsonl")) -> float:
+                   files: Sequence[str] = ("bvh", "csv", "jsonl"), repeat: int = 3) -> float:
     """``compositor.capture`` of in-memory landmark frames, face only; with ``folder``,
     writing the ``files`` (any of bvh, csv, jsonl, rrd) there; the files are finished
-    (closed) inside the timing."""
+    (closed) inside the timing. The best of ``repeat`` runs, as for ``process_batch``,
+    whose rate the goal compares it to."""
     from mocapnet_total import compositor
     from mocapnet_total.sources.frames import FrameSource
 
     outputs = compositor.Outputs()
     if folder is not None:
         outputs = compositor.Outputs(**{f: folder / f"c.{f}" for f in files}, force=True)
-    fc.reset()
-    source = FrameSource("bench", SIZE, 30.0, _frames(pts), len(pts))
-    t = time.perf_counter()
-    compositor.capture(source, outputs, ("face",), fc, progress=False)
-    return len(pts) / (time.perf_counter() - t)
+
+    def once() -> None:
+        fc.reset()
+        source = FrameSource("bench", SIZE, 30.0, _frames(pts), len(pts))
+        compositor.capture(source, outputs, ("face",), fc, progress=False)
+
+    return _throughput(once, len(pts), repeat)
 
 
 def peak_rss_mb() -> float:
@@ -403,7 +406,7 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
             # the process's first recording starts the SDK (threads, encoders): once per
             # process, reported apart from the per-frame cost
             t = time.perf_counter()
-            compositor_fps(pts[:1], batch, folder, ("rrd",))
+            compositor_fps(pts[:1], batch, folder, ("rrd",), repeat=1)
             out["rerun_first_recording_s"] = time.perf_counter() - t
             rrd = compositor_fps(pts[:n_rrd], batch, folder, ("rrd",))
             out["throughput_fps"]["compositor, face only, .rrd (Rerun)"] = rrd
@@ -494,6 +497,9 @@ def _ratios(r: dict) -> dict:
         "FaceCapture batch fps (default precision) / solvePnP fps":
             fps[many] / fps["cv2.solvePnP"],
     }
+    files = "compositor, face only, BVH + CSV + JSONL"
+    if files in fps:  # issue #16: the writers keep the compositor at ≥ 0.5× the batch
+        out[f"{files} / process_batch (default precision)"] = fps[files] / fps[many]
     if VIDEO_DEFAULT in sf:  # issue #15: the default ≤ 1.5× the networks alone
         out["a video, default / networks alone, single frame (p50)"] = (
             sf[VIDEO_DEFAULT]["p50_ms"] / sf[VIDEO_NETWORKS]["p50_ms"])
