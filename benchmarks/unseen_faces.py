@@ -88,7 +88,8 @@ def shape_error_mm(shape: np.ndarray, truth: Rig) -> float:
 
 def measure(rig: Rig, videos: int, frames: int, noise: float, seed: int,
             precision: str, refine: int = 0, models: str | None = None) -> dict[str, float]:
-    head, head_offset, pnp, gaze, jaw_r, jaw_mae, seconds = [], [], [], [], [], [], 0.0
+    head, head_offset, pnp, pnp_offset, gaze, jaw_r, jaw_mae = [], [], [], [], [], [], []
+    seconds = 0.0
     alone, alone_offset, alone_gaze, converged, shape_mm, keyframes = [], [], [], [], [], []
     for k in range(videos):
         v = synthetic_video(np.random.default_rng(seed + k), frames, noise=noise, fps=FPS,
@@ -107,8 +108,9 @@ def measure(rig: Rig, videos: int, frames: int, noise: float, seed: int,
         s = slice(SETTLE, None)
         head.append(rotation_angle(b.head_rotation[s], v.rotation[s]))
         head_offset.append(compare_rotations(v.rotation[s], b.head_rotation[s])["mean_deg"])
-        pnp.append(rotation_angle(solvepnp_rotations(v.points[s], np.asarray(VIDEO_CAMERA)),
-                                  v.rotation[s]))
+        pnp_rotation = solvepnp_rotations(v.points[s], np.asarray(VIDEO_CAMERA))
+        pnp.append(rotation_angle(pnp_rotation, v.rotation[s]))
+        pnp_offset.append(compare_rotations(v.rotation[s], pnp_rotation)["mean_deg"])
         gaze.append((vector_angle(b.gaze["right"][s], v.gaze[s, 0])
                      + vector_angle(b.gaze["left"][s], v.gaze[s, 1])) / 2)
         est, true = b.channels["jaw_Xrotation"][s], v.channel("jaw_Xrotation")[s]
@@ -127,7 +129,8 @@ def measure(rig: Rig, videos: int, frames: int, noise: float, seed: int,
         shape_mm.append(errors[-1])
         keyframes.append(int(b.identity_keyframes[-1]))
     return {"head": float(np.concatenate(head).mean()), "head_offset": float(np.mean(head_offset)),
-            "pnp": float(np.concatenate(pnp).mean()), "gaze": float(np.concatenate(gaze).mean()),
+            "pnp": float(np.concatenate(pnp).mean()), "pnp_offset": float(np.mean(pnp_offset)),
+            "gaze": float(np.concatenate(gaze).mean()),
             "jaw_r": float(np.mean(jaw_r)), "jaw_mae": float(np.mean(jaw_mae)),
             "alone": float(np.concatenate(alone).mean()),
             "alone_offset": float(np.mean(alone_offset)),
@@ -170,8 +173,8 @@ def main() -> None:
           f"(precision {args.precision}, refine {args.refine})")
     print("| face shape | RMS from the rig's shape (cm) | head pose (°) | head, one offset "
           "removed (°) | networks alone: head, offset removed, gaze (°) | solvePnP, mean "
-          "face, rigid points (°) | gaze (°) | jaw r | jaw MAE (°) | learnt rigid points, "
-          "mean face → learnt (mm) | frames to within 1 mm | keyframes |")
+          "face, rigid points: as is, offset removed (°) | gaze (°) | jaw r | jaw MAE (°) "
+          "| learnt rigid points, mean face → learnt (mm) | frames to within 1 mm | keyframes |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, points in shapes(args.shared).items():
         moved, rms = align_to_rig(points, rig)
@@ -179,7 +182,8 @@ def main() -> None:
                     args.seed, args.precision, args.refine, args.models)
         print(f"| {name} | {rms:.2f} | {r['head']:.2f} | {r['head_offset']:.2f} | "
               f"{r['alone']:.2f}, {r['alone_offset']:.2f}, {r['alone_gaze']:.2f} | "
-              f"{r['pnp']:.2f} | {r['gaze']:.2f} | {r['jaw_r']:.3f} | {r['jaw_mae']:.2f} | "
+              f"{r['pnp']:.2f}, {r['pnp_offset']:.2f} | {r['gaze']:.2f} | {r['jaw_r']:.3f} | "
+              f"{r['jaw_mae']:.2f} | "
               f"{r['mean_face_mm']:.2f} → {r['shape_mm']:.2f} | {r['converged']:.0f} | "
               f"{r['keyframes']:.0f} |", flush=True)
 
