@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from mocapnet_total.errors import InputError
+
 OCCLUSION_THRESHOLD = 0.4
 """Paper: a 2D point with confidence below 0.4 counts as occluded (everywhere: the
 descriptors, the occlusion policy, the face centre, the rig fit, the evaluations)."""
@@ -126,3 +128,33 @@ def occlude_far_points(face: np.ndarray, image_size: tuple[float, float]
     far = far_outside(face, image_size)
     face[far, 2] = 0.0
     return face, far
+
+
+def check_points(points: object, threshold: float = OCCLUSION_THRESHOLD) -> np.ndarray:
+    """``points`` as float frames (N, 70, 3) of x_px, y_px, confidence, or an InputError
+    that names the frame and point at fault: the face stage's door. A coordinate that is
+    not finite is allowed only on a point whose confidence says occluded."""
+    try:
+        pts = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError("points must be numbers: (N, 70, 3) x_px, y_px, confidence") \
+            from None
+    if pts.ndim != 3 or pts.shape[1:] != (N_FACE, 3):
+        raise InputError(f"points must be (N, {N_FACE}, 3) [x_px, y_px, confidence] in "
+                         f"the 70-point layout, got shape {pts.shape}")
+    if len(pts) == 0:
+        raise InputError("no frames: points is empty")
+    conf = pts[..., 2]
+    in_range = (conf >= 0) & (conf <= 1 + 1e-6)  # NaN fails both
+    if not in_range.all():
+        f, p = np.argwhere(~in_range)[0]
+        raise InputError(f"confidence must lie in [0, 1]: frame {f}, point {p} has "
+                         f"{conf[f, p]!r}")
+    if np.isfinite(pts[..., :2].sum()):  # the common case: every coordinate finite
+        return pts
+    bad = (conf >= threshold) & ~np.isfinite(pts[..., :2]).all(axis=-1)
+    if bad.any():
+        f, p = np.argwhere(bad)[0]
+        raise InputError(f"frame {f}, point {p}: coordinates {pts[f, p, :2]} are not "
+                         "finite but its confidence says visible")
+    return pts

@@ -441,23 +441,25 @@ def _mesh478(frames: int) -> np.ndarray:
     return np.ascontiguousarray(np.resize(mesh, (frames, *mesh.shape[1:])))
 
 
-VIDEO_DEFAULT = "FaceCapture.process, a video (default: learns the person)"
-VIDEO_NETWORKS = "FaceCapture.process, a video, person=False (the networks alone)"
-VIDEO_BATCH = "FaceCapture.process_batch, a video (default, learning included)"
-VIDEO_BATCH_NETWORKS = "FaceCapture.process_batch, a video, person=False"
+VIDEO_DEFAULT = "FaceCapture.process, a video (default: learns the person, fits the expression)"
+VIDEO_NETWORKS = ("FaceCapture.process, a video, person=False, expression_fit=False "
+                  "(the networks alone)")
+VIDEO_BATCH = "FaceCapture.process_batch, a video (default, learning and fit included)"
+VIDEO_BATCH_NETWORKS = "FaceCapture.process_batch, a video, person=False, expression_fit=False"
 
 
 def _person_cost(frames: int, calls: int, threads: int) -> dict:
-    """What learning the person's face costs over the networks alone, on a synthetic
-    video (one person turning their head; the random stills above are no video): single
-    frames interleaved call by call, so both see the same machine; batches from a fresh
-    capture each time, the learning included."""
+    """What learning the person's face and fitting the expression cost over the networks
+    alone, on a synthetic video (one person turning their head; the random stills above
+    are no video): single frames interleaved call by call, so both see the same machine;
+    batches from a fresh capture each time, the learning included."""
     from mocapnet_total.face.sampling import VIDEO_CAMERA, synthetic_video
 
     v = synthetic_video(np.random.default_rng(7), 600, noise=0.01)
     pts = np.resize(v.points, (max(frames, len(v.points)), *v.points.shape[1:]))
     times = np.arange(len(pts)) / 30.0
-    single = {p: FaceCapture(threads=1, person=p) for p in (True, False)}  # default precision
+    single = {p: FaceCapture(threads=1, person=p, expression_fit=p)  # default precision
+              for p in (True, False)}
     taken: dict[bool, list[float]] = {True: [], False: []}
     for i in range(calls + 50):
         for p, fc in single.items():
@@ -469,7 +471,7 @@ def _person_cost(frames: int, calls: int, threads: int) -> dict:
            for p, x in taken.items()}
 
     def batch(p: bool) -> None:
-        FaceCapture(threads=threads, person=p).process_batch(
+        FaceCapture(threads=threads, person=p, expression_fit=p).process_batch(
             pts[:frames], SIZE, VIDEO_CAMERA, times[:frames])
 
     return {"single_frame": {VIDEO_DEFAULT: lat[True], VIDEO_NETWORKS: lat[False]},

@@ -41,6 +41,7 @@ from mocapnet_total.face.descriptor import (
     joined,
 )
 from mocapnet_total.face.ensemble import Precision, RegionModel, load_region
+from mocapnet_total.face.expression_fit import Baseline, fit_video_frames
 from mocapnet_total.face.gaze import gaze_target
 from mocapnet_total.face.head_pose import (
     face_centre,
@@ -59,7 +60,12 @@ from mocapnet_total.face.tasks import (
     left_eye_channels,
     mirror_signs,
 )
-from mocapnet_total.landmarks import N_FACE, OCCLUSION_THRESHOLD, occlude_far_points
+from mocapnet_total.landmarks import (
+    N_FACE,
+    OCCLUSION_THRESHOLD,
+    check_points,
+    occlude_far_points,
+)
 from mocapnet_total.smoothing import GAZE_FILTER, OneEuro, OneEuroConfig
 
 __all__ = ["DEFAULT_TRANSLATION", "FaceBatch", "FaceCapture", "FaceResult", "Policy",
@@ -172,7 +178,10 @@ class FaceCapture:
     difference from the mean face taken out before the eye and mouth networks read them.
     Stills (the neutral policy) keep the head network's rotation. ``person=False`` runs
     the networks alone (the head network's rotation as it is); so does ``refine`` > 0,
-    whose fit estimates the identity itself.
+    whose fit estimates the identity itself. ``expression_fit`` (the default, video
+    only) then fits the brow and mouth channels to the landmarks they move, one
+    Gauss–Newton step from the networks' values (:mod:`~mocapnet_total.face.
+    expression_fit`); False keeps the networks' values.
     State (held values, filter, the person) carries from call to call; ``reset()`` clears
     it.
     """
@@ -182,7 +191,8 @@ class FaceCapture:
                  eyes_together: bool = False, smoothing: OneEuroConfig | None = None,
                  threads: int = 1, refine: int = 0, refine_for: RefineFor = "pose",
                  precision: Precision | Literal["auto"] = "auto", person: bool = True,
-                 gaze_filter: OneEuroConfig | None = GAZE_FILTER) -> None:
+                 gaze_filter: OneEuroConfig | None = GAZE_FILTER,
+                 expression_fit: bool = True) -> None:
         if policy not in ("hold", "neutral"):
             raise InputError(f"policy must be 'hold' or 'neutral', got {policy!r}")
         if not 0.0 <= threshold <= 1.0:
@@ -194,6 +204,9 @@ class FaceCapture:
         self.refine, self.refine_for = int(refine), refine_for
         # the refinement fits the person's identity itself, from the networks' answer
         self.person = bool(person) and self.refine == 0
+        # video only: a still's fit would take the unknown face's shape for expression
+        self.expression_fit = bool(expression_fit) and self.refine == 0 and policy == "hold"
+        self._baseline = Baseline()
         # One onnxruntime thread per model; ``threads`` > 1 runs the models side by side.
         if precision == "auto":
             precision, self.precision_reason = auto_precision()
@@ -243,6 +256,7 @@ class FaceCapture:
         self._identity_sum: np.ndarray | None = None  # refinement: identities fitted so far
         self._identity_frames = 0
         self._frames = 0  # frames since reset: the filters' clock without timestamps
+        self._baseline.reset()
         for f in (self._smoothing, self._gaze_filter):
             if f is not None:
                 f.reset()
@@ -279,7 +293,7 @@ class FaceCapture:
                        timestamps: Sequence[float] | np.ndarray | None) -> FaceBatch:
         # points more than an image size outside the image are mistakes, not a face
         # partly out of frame: occluded, as the file readers do (landmarks.far_outside)
-        pts, _ = occlude_far_points(self._validate(points), image_size)
+        pts, _ = occlude_far_points(check_points(points, self.threshold), image_size)
         n = len(pts)
         cam = _camera(camera, image_size)
         intr = np.repeat(cam.as_array()[None], n, axis=0)
@@ -328,6 +342,9 @@ class FaceCapture:
             descriptors[region] = d.matrix if ok.all() else d.matrix * ok[:, None, None]
             values[:, self._out_cols[region]] = out
             status[region][~ok] = "missing"
+        # 3b. the eye and mouth channels fitted to the landmarks they move
+        if self.expression_fit:
+            self._fit_expression(pts, values, status, pose, intr)
         # 4. eyes move together: an eye that did not run copies the one that did
         if self.eyes_together:
             self._fill_eye(values, status)
@@ -433,32 +450,6 @@ class FaceCapture:
         return _joined_outputs(list(self._pool.map(lambda part: self._run_serial(part, names),
                                                    (pts[:half], pts[half:]))))
 
-    def _validate(self, points: np.ndarray) -> np.ndarray:
-        try:
-            pts = np.asarray(points, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError("points must be numbers: (N, 70, 3) x_px, y_px, confidence") \
-                from None
-        if pts.ndim != 3 or pts.shape[1:] != (N_FACE, 3):
-            raise InputError(f"points must be (N, {N_FACE}, 3) [x_px, y_px, confidence] in "
-                             f"the 70-point layout, got shape {pts.shape}")
-        if len(pts) == 0:
-            raise InputError("no frames: points is empty")
-        conf = pts[..., 2]
-        in_range = (conf >= 0) & (conf <= 1 + 1e-6)  # NaN fails both
-        if not in_range.all():
-            f, p = np.argwhere(~in_range)[0]
-            raise InputError(f"confidence must lie in [0, 1]: frame {f}, point {p} has "
-                             f"{conf[f, p]!r}")
-        if np.isfinite(pts[..., :2].sum()):  # the common case: every coordinate finite
-            return pts
-        bad = (conf >= self.threshold) & ~np.isfinite(pts[..., :2]).all(axis=-1)
-        if bad.any():
-            f, p = np.argwhere(bad)[0]
-            raise InputError(f"frame {f}, point {p}: coordinates {pts[f, p, :2]} are not "
-                             "finite but its confidence says visible")
-        return pts
-
     def _fill_eye(self, values: np.ndarray, status: dict[str, np.ndarray]) -> None:
         right, left = self._out_cols["reye"], self._out_cols["leye"]
         signs = np.array([1.0 if n in ch.GAZE else ch.BY_NAME[n].mirror_sign
@@ -532,6 +523,15 @@ class FaceCapture:
                 values[i, self._col[name]] = v
             rotation[i], translation[i] = fit.head_rotation, fit.head_translation
             values[i, self._out_cols["head"]] = neck1_from_head_rotation(rotation[i][None])[0]
+
+    def _fit_expression(self, pts: np.ndarray, values: np.ndarray,
+                        status: dict[str, np.ndarray], pose: PersonPose,
+                        intr: np.ndarray) -> None:
+        pool = self._pool if len(pts) >= _PARALLEL_MIN_FRAMES else None
+        values[:, self._rig_cols] = fit_video_frames(
+            self.rig, pts, values[:, self._rig_cols],
+            {r: status[r] == "ok" for r in ("reye", "leye", "mouth")}, pose, intr,
+            self.threshold, self._baseline, map if pool is None else pool.map)
 
     def _translation(self, pts: np.ndarray, rotation: np.ndarray, intr: np.ndarray,
                      pose: PersonPose) -> np.ndarray:

@@ -225,12 +225,12 @@ NOSE = np.arange(27, 36)
 so masking one leaves the shift the others get bit-identical."""
 
 
-def nose_pose(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
-              intrinsics: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Head poses (N, 3, 3), (N, 3) from the nose alone, in closed form, and which frames
+def nose_rotation(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
+                  intrinsics: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Head rotations (N, 3, 3) from the nose alone, in closed form, and which frames
     had one (N,): a weighted affine fit of image-plane nose points to the shape's
-    (scaled orthography), its rows made orthonormal, then the translation. Needs no
-    starting rotation, so nothing outside the nose reaches it."""
+    (scaled orthography), its rows made orthonormal. Needs no starting rotation, so
+    nothing outside the nose reaches it."""
     model = shape[NOSE]
     w = visible[:, NOSE].astype(float)
     ok = w.sum(axis=1) >= 5
@@ -243,7 +243,15 @@ def nose_pose(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
     rows = u @ vt                                                         # (N, 2, 3)
     rotation = np.concatenate([rows, np.cross(rows[:, 0], rows[:, 1])[:, None]], axis=1)
     rotation[~ok] = np.eye(3)
-    t = solve_translation(model, pixels[:, NOSE], w, rotation, intrinsics)
+    return rotation, ok
+
+
+def nose_pose(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
+              intrinsics: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`nose_rotation` and the translation (N, 3) of the nose at it."""
+    rotation, ok = nose_rotation(shape, pixels, visible, intrinsics)
+    t = solve_translation(shape[NOSE], pixels[:, NOSE], visible[:, NOSE].astype(float),
+                          rotation, intrinsics)
     return rotation, t, ok
 
 

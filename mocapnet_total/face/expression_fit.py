@@ -1,0 +1,420 @@
+"""The brow and mouth channels fitted to the landmarks they move: one Gauss–Newton step.
+
+The eye and mouth networks answer from one frame's landmark geometry with what their
+synthetic training faces would have had, and on real faces that is often the wrong way
+round: on the shared near-still clips the upper and lower lip channels moved against
+Face Landmarker's mouthUpperUp and mouthLowerDown (r −0.15 and −0.61), and the rig posed
+by the networks' values reprojected no better than a rigid mean face. With the head's
+pose and the person's face known, the rig says where each landmark goes, so one damped
+Gauss–Newton step from the networks' values fits the landmarks each region's channels
+move, with the networks' values as the prior (:data:`SIGMA_DEG`).
+
+Per region (:data:`FIT_REGIONS`: each brow, the mouth's lips and jaw), on the frames
+where the region ran, against the head's pose on points no region holds (the caller's
+part: a masked region then leaves the others bit-identical); a frame's result does not
+depend on its batch. The residual is the rig's own, posed exactly (:func:`posed_points`:
+the fitted landmarks only, all frames at once); the Jacobian is the rig's at rest (the
+mean face, no expression) turned by each frame's head rotation, which a single step
+tolerates. The jaw line is not fitted: on a turning head its landmarks slide along the
+face's outline instead of moving with the chin (fitted, the lower lip's agreement with
+Face Landmarker fell on the turning clip). On video (:class:`Baseline`) the correction
+less its running mean is kept: the person's mouth and brows are not learnt, so a
+constant part of it is their shape, not expression.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from mocapnet_total.armature import axis_rotation
+from mocapnet_total.caching import identity_cached
+from mocapnet_total.camera import CAMERA_FROM_BVH
+from mocapnet_total.face.identity import identity_basis
+from mocapnet_total.face.person import CONTOUR, NOSE, PersonPose, nose_rotation, solve_pose
+from mocapnet_total.face.rig import ROTATION_ORDER, Rig, pose_points
+
+__all__ = ["BASELINE_FRAMES", "FIT_POSE_ITERATIONS", "FIT_POSE_POINTS", "FIT_REGIONS",
+           "SIGMA_DEG", "Baseline", "FitRegion", "fit_expression", "fit_video_frames",
+           "posed_points"]
+
+SIGMA_DEG = 5.0
+"""How far (1 σ) the networks' values are trusted, in degrees: a channel this far from
+its network's value costs as much as a landmark 1 % of the outer eye distance off."""
+
+
+@dataclass(frozen=True)
+class FitRegion:
+    """Channels fitted together, on the landmarks they move, where ``region`` ran."""
+
+    region: str  # FaceCapture's region ("reye", "leye", "mouth")
+    channels: tuple[str, ...]
+    points: tuple[int, ...]
+
+
+def _brow(side: str, points: range) -> FitRegion:
+    return FitRegion("reye" if side == "r" else "leye",
+                     (f"oculi02.{side}_Xrotation", f"oculi01.{side}_Zrotation"), tuple(points))
+
+
+FIT_REGIONS = (
+    _brow("r", range(17, 22)),
+    _brow("l", range(22, 27)),
+    FitRegion("mouth", ("jaw_Xrotation", "jaw_Yrotation", "oris05_Xrotation",
+                        "oris01_Xrotation", "oris04.r_Zrotation", "oris04.l_Zrotation",
+                        "oris06.r_Zrotation", "oris06.l_Zrotation", "levator03.r_Zrotation",
+                        "levator03.l_Zrotation", "risorius03.r_Zrotation",
+                        "risorius03.l_Zrotation"), tuple(range(48, 68))),
+)
+"""What each step fits: each brow, and the lips with the jaw. The lids stay the
+networks' (fitted too, their agreement with Face Landmarker's blinks fell from 0.93 to
+0.85 on the near-still clips; the networks' is already 0.93–0.96), and so does the
+nose's base, which levator06 lifts: it is one of the head pose's rigid points."""
+
+_SCALE_POINTS = (36, 45)  # the outer eye corners: residuals count in their distance
+
+FIT_POSE_POINTS = np.concatenate([NOSE, CONTOUR])
+"""What the fit's head pose is solved on: the nose and the jaw line above the mouth,
+which no region holds. On the full head pose (the eye corners too) masking an eye moved
+the mouth's fit; on these the fit measured as well or better (synthetic videos of the
+head-pose package's mean face, the lids then fitted too: the fitted channels'
+correlation with the truth 0.937 against 0.927). The nose alone (its closed-form pose)
+was too rough: 0.84."""
+FIT_POSE_ITERATIONS = 1
+"""Gauss–Newton steps of that pose from the nose's: a second measured no better."""
+
+BASELINE_FRAMES = 90.0
+"""On video, the step's correction less its running mean over about this many frames
+(3 s at 30 fps; :class:`Baseline`)."""
+
+
+class Baseline:
+    """The step's correction on video, less its running mean (an exponential one over
+    :data:`BASELINE_FRAMES` of the frames where the region ran).
+
+    The step fits where the landmarks go, but with the person's mouth and brows unknown
+    (structure from motion learns only the rigid points) it also fits their shape: a
+    constant correction, often large: on 300-frame videos of MediaPipe's canonical face
+    with every fitted channel moving, the channels' mean error went from the networks'
+    4.9° to 8.0° though their correlation with the truth rose from 0.78 to 0.86. The
+    networks' level over a video is unbiased over faces; the step's changes are not. So
+    the video keeps the networks' level and the step's motion: 4.8° and 0.86 there.
+    Frame by frame in plain floats, so any batch split gives the same bits."""
+
+    def __init__(self, frames: float = BASELINE_FRAMES) -> None:
+        self.rate = 1.0 / float(frames)
+        self.reset()
+
+    def reset(self) -> None:
+        self._mean: dict[str, list[float]] = {}
+
+    def __call__(self, region: str, correction: np.ndarray) -> np.ndarray:
+        """``correction`` (F, K) of one region's frames in order, less the running mean."""
+        rows = correction.tolist()
+        mean = self._mean.get(region)
+        rate = self.rate
+        for row in rows:
+            if mean is None:
+                mean = list(row)
+            else:
+                mean = [m + rate * (c - m) for m, c in zip(mean, row, strict=True)]
+            row[:] = [c - m for c, m in zip(row, mean, strict=True)]
+        if mean is not None:
+            self._mean[region] = mean
+        return np.array(rows, dtype=np.float64).reshape(correction.shape)
+
+
+@dataclass(frozen=True)
+class _Tables:
+    """The rig's forward model, cut down to the fitted landmarks, and its Jacobian.
+
+    A landmark skinned to a joint moves as the joint's last rotated ancestor-or-self
+    does (the joints between only carry offsets), so only the joints with channels
+    count: each turns about its pivot, under its rotated ancestor if it has one."""
+
+    points: np.ndarray  # (P,) landmarks the regions fit, in posed_points' order
+    rest_weight: np.ndarray  # (P,) their weight on joints nothing turns (the head's too)
+    joints: np.ndarray  # (D,) the rotated joints they hang from (rig indices)
+    levels: tuple[tuple[np.ndarray, np.ndarray], ...]  # joints under a rotated one, parents
+    channels: np.ndarray  # (2, D) each joint's first and second channel (C: none)
+    turns: np.ndarray  # (2, 3, D, 3, 3) their axes: R(θ) = P + cos θ·Q + sin θ·S
+    pair_point: np.ndarray  # (E,) each skin entry's landmark (sorted), under a turned joint
+    pair_joint: np.ndarray  # (E,) its joint
+    pair_weight: np.ndarray  # (E,) its weight
+    jacobian: np.ndarray  # (70, 3, C) head-local cm per degree, at rest, mean face
+
+
+@identity_cached
+def _tables(rig: Rig) -> _Tables:
+    points = np.array(sorted({p for r in FIT_REGIONS for p in r.points}))
+    at = {int(p): k for k, p in enumerate(points)}
+    rotated = {int(rig.channel_joint[c]) for c, spec in enumerate(rig.channels)
+               if spec.is_rotation}
+
+    def turning(joint: int) -> int:  # the last rotated joint on the way up, or -1
+        while joint >= 0 and joint not in rotated:
+            joint = int(rig.parents[joint])
+        return joint
+
+    entries: list[list[tuple[int, float]]] = [[] for _ in points]
+    for joint, ids, weights in rig.skin:
+        for p, w in zip(ids.tolist(), weights.tolist(), strict=True):
+            if p in at:
+                entries[at[p]].append((turning(int(joint)), float(w)))
+    joints: list[int] = []
+    for j in sorted({j for e in entries for j, _ in e if j >= 0}):
+        chain = []
+        while j >= 0:
+            chain.append(j)
+            j = turning(int(rig.parents[j]))
+        joints.extend(c for c in reversed(chain) if c not in joints)  # parents first
+    local = {j: k for k, j in enumerate(joints)}
+    parent = [local.get(turning(int(rig.parents[j])), -1) for j in joints]
+    depth = [0] * len(joints)
+    for k, q in enumerate(parent):  # parents come first
+        depth[k] = depth[q] + 1 if q >= 0 else 0
+    levels = tuple((np.array([k for k in range(len(joints)) if depth[k] == d]),
+                    np.array([parent[k] for k in range(len(joints)) if depth[k] == d]))
+                   for d in range(1, max(depth) + 1))
+    channels = np.full((2, len(joints)), len(rig.channels), dtype=np.intp)
+    turns = np.zeros((2, 3, len(joints), 3, 3))
+    turns[:, 0] = np.eye(3)  # no channel: P = I, Q = S = 0
+    for k, j in enumerate(joints):
+        own = sorted((ROTATION_ORDER.index(spec.kind[0]), c)
+                     for c, spec in enumerate(rig.channels)
+                     if spec.is_rotation and int(rig.channel_joint[c]) == j)
+        if len(own) > 2:
+            raise ValueError(f"joint {rig.joint_names[j]} has {len(own)} rotation channels")
+        for slot, (axis, c) in enumerate(own):  # in the armature's order: Z · X · Y
+            channels[slot, k] = c
+            turns[slot, :, k] = _axis_parts("ZXY"[axis])
+    rest_weight = rig.rest_weight[points].astype(np.float64)
+    pair_point, pair_joint, pair_weight = [], [], []
+    for k, e in enumerate(entries):
+        for j, w in e:
+            if j < 0:  # skinned to a joint nothing turns: it stays where it is
+                rest_weight[k] += w
+            else:
+                pair_point.append(k)
+                pair_joint.append(local[j])
+                pair_weight.append(w)
+    return _Tables(points, rest_weight, np.array(joints), levels, channels, turns,
+                   np.array(pair_point), np.array(pair_joint), np.array(pair_weight),
+                   _rest_jacobian(rig))
+
+
+def _axis_parts(axis: str) -> np.ndarray:
+    """P, Q, S (3, 3, 3) of a rotation about ``axis``: R(θ) = P + cos θ·Q + sin θ·S."""
+    one, half = axis_rotation(axis, 0.0), axis_rotation(axis, 180.0)  # P + Q, P − Q
+    projection = (one + half) / 2.0
+    return np.stack([projection, (one - half) / 2.0, axis_rotation(axis, 90.0) - projection])
+
+
+def _rest_jacobian(rig: Rig, step: float = 0.5) -> np.ndarray:
+    """d(landmarks)/d(channel) at rest, central differences of the rig itself."""
+    c = len(rig.channels)
+    values = np.zeros((2 * c, c))
+    values[np.arange(c), np.arange(c)] = step
+    values[c + np.arange(c), np.arange(c)] = -step
+    posed = pose_points(rig, values)
+    return np.moveaxis((posed[:c] - posed[c:]) / (2 * step), 0, -1)
+
+
+def posed_points(rig: Rig, values: np.ndarray, rest: np.ndarray,
+                 pivots: np.ndarray) -> np.ndarray:
+    """The fitted landmarks (N, P, 3), head-local cm, posed by channel values (N, C) on
+    faces ``rest`` (N, 70, 3) with bone ``pivots`` (N, J, 3): what
+    :func:`~mocapnet_total.face.rig.pose_points` gives for them (to 1e-12), but from the
+    rotated joints alone, in a few dozen array operations whatever N is."""
+    t = _tables(rig)
+    rad = np.deg2rad(np.concatenate([values, np.zeros((len(values), 1))], axis=1)[:, t.channels])
+    cos, sin = np.cos(rad)[..., None, None], np.sin(rad)[..., None, None]   # (N, 2, D, 1, 1)
+    turn = t.turns[:, 0] + cos * t.turns[:, 1] + sin * t.turns[:, 2]      # (N, 2, D, 3, 3)
+    world = turn[:, 0] @ turn[:, 1]  # each joint's own rotation, for now
+    pos = pivots[:, t.joints]
+    shift = pos.copy()  # where each joint's pivot goes
+    for joints, parents in t.levels:
+        up = world[:, parents]
+        world[:, joints] = up @ world[:, joints]
+        arm = (pos[:, joints] - pos[:, parents])[..., None]
+        shift[:, joints] = shift[:, parents] + (up @ arm)[..., 0]
+    p = rest[:, t.points]                                             # (N, P, 3)
+    arm = (p[:, t.pair_point] - pos[:, t.pair_joint])[..., None]      # (N, E, 3, 1)
+    moved = ((world[:, t.pair_joint] @ arm)[..., 0] + shift[:, t.pair_joint]) \
+        * t.pair_weight[:, None]
+    out = p * t.rest_weight[:, None]
+    np.add.at(out, (slice(None), t.pair_point), moved)  # entries in order, point by point
+    return out
+
+
+@dataclass(frozen=True)
+class _Regions:
+    """Regions of :data:`FIT_REGIONS` padded to one shape, so every region of every
+    frame is one item of the same few array operations (padded points weigh 0, padded
+    channels go to a scratch column and stay put)."""
+
+    names: tuple[str, ...]
+    points: np.ndarray  # (R, P) landmarks (padding repeats the region's first)
+    index: np.ndarray  # (R, P) their place in posed_points' output
+    weight: np.ndarray  # (R, P) 1, or 0 where padded
+    columns: np.ndarray  # (R, K) rig channel columns, C (the scratch column) where padded
+    jacobian: np.ndarray  # (R, P, 3, K) the rest Jacobian of each, 0 where padded
+    lo: np.ndarray  # (R, K) the channels' ranges
+    hi: np.ndarray
+    width: tuple[int, ...]  # (R,) how many channels each region has
+
+
+@identity_cached
+def _groups(rig: Rig) -> tuple[_Regions, ...]:
+    """The brows together, the mouth apart: padded to one shape, the brows (5 points, 2
+    channels) would cost what the mouth (20, 12) does."""
+    return tuple(_group(rig, [r for r in FIT_REGIONS if (r.region == "mouth") == mouth])
+                 for mouth in (False, True))
+
+
+def _group(rig: Rig, regions: list[FitRegion]) -> _Regions:
+    t = _tables(rig)
+    names = [c.name for c in rig.channels]
+    width = max(len(r.points) for r in regions)
+    depth = max(len(r.channels) for r in regions)
+    shape = (len(regions), width)
+    points, weight = np.zeros(shape, dtype=np.intp), np.zeros(shape)
+    columns = np.full((len(regions), depth), len(names), dtype=np.intp)
+    jacobian = np.zeros((*shape, 3, depth))
+    lo, hi = np.zeros((len(regions), depth)), np.zeros((len(regions), depth))
+    for k, r in enumerate(regions):
+        pts, cols = list(r.points), [names.index(c) for c in r.channels]
+        points[k] = pts + [pts[0]] * (width - len(pts))
+        weight[k, :len(pts)] = 1.0
+        columns[k, :len(cols)] = cols
+        jacobian[k, :len(pts), :, :len(cols)] = t.jacobian[pts][:, :, cols]
+        lo[k, :len(cols)] = [rig.channels[c].lo for c in cols]
+        hi[k, :len(cols)] = [rig.channels[c].hi for c in cols]
+    at = {int(p): k for k, p in enumerate(t.points)}
+    index = np.vectorize(at.__getitem__, otypes=[np.intp])(points)
+    return _Regions(tuple(r.region for r in regions), points, index, weight, columns,
+                    jacobian, lo, hi, tuple(len(r.channels) for r in regions))
+
+
+def fit_video_frames(rig: Rig, points: np.ndarray, values: np.ndarray,
+                     ran: Mapping[str, np.ndarray], pose: PersonPose, intrinsics: np.ndarray,
+                     threshold: float, baseline: Baseline,
+                     mapper: Callable[..., Iterable[tuple[np.ndarray, np.ndarray]]] = map
+                     ) -> np.ndarray:
+    """:func:`fit_expression` of a video's frames (N, 70, 3) against the person's face
+    (``pose``: its shapes and identity per frame) at a pose solved on
+    :data:`FIT_POSE_POINTS`, from the nose's closed-form one: no region's points reach
+    it, so a masked region leaves the others bit-identical."""
+    visible = points[..., 2] >= threshold
+    rotation, translation = np.empty((len(points), 3, 3)), np.empty((len(points), 3))
+    nose = np.zeros(len(points), dtype=bool)
+    for seg, shape in pose.segments:
+        pixels = points[seg, :, :2]
+        start, nose[seg] = nose_rotation(shape, pixels, visible[seg], intrinsics[seg])
+        rotation[seg], translation[seg] = solve_pose(shape, pixels, visible[seg], start,
+                                                     intrinsics[seg], FIT_POSE_ITERATIONS,
+                                                     points=FIT_POSE_POINTS)
+    return fit_expression(rig, values, pose.identity, rotation, translation, points[..., :2],
+                          visible, intrinsics, {r: m & nose for r, m in ran.items()},
+                          baseline, mapper)
+
+
+PIECE = 256
+"""Frames per step's arrays: beyond this, their size (~40 kB a frame) outgrows the cache."""
+
+
+def fit_expression(rig: Rig, values: np.ndarray, identity: np.ndarray,
+                   rotation: np.ndarray, translation: np.ndarray, pixels: np.ndarray,
+                   visible: np.ndarray, intrinsics: np.ndarray,
+                   ran: Mapping[str, np.ndarray], baseline: Baseline | None = None,
+                   mapper: Callable[..., Iterable[tuple[np.ndarray, np.ndarray]]] = map
+                   ) -> np.ndarray:
+    """Channel values (N, C, the rig's order) after one step on frames (N, 70, 2) seen
+    by cameras (N, 4), the head at ``rotation`` (N, 3, 3), ``translation`` (N, 3), the
+    face of ``identity`` (N, K); each :class:`FitRegion` on its frames in ``ran``.
+    ``baseline`` (video): the correction less its running mean. ``mapper``: how the
+    pieces of :data:`PIECE` frames are stepped (a thread pool's ``map``: side by side,
+    the same bits)."""
+    groups = _groups(rig)
+    rows = np.flatnonzero(np.logical_or.reduce([ran[r.region] for r in FIT_REGIONS]))
+    out = np.array(values, dtype=np.float64)
+    if not len(rows):
+        return out
+    pieces = [rows[i:i + PIECE] for i in range(0, len(rows), PIECE)]
+    steps = list(mapper(lambda r: _step(rig, out[r], identity[r], rotation[r], translation[r],
+                                        pixels[r], visible[r], intrinsics[r]), pieces))
+    padded = np.concatenate([out[rows], np.zeros((len(rows), 1))], axis=1)  # + scratch
+    for k, g in enumerate(groups):
+        now = np.concatenate([piece[k][0] for piece in steps])           # (n, R, K)
+        moved = np.concatenate([piece[k][1] for piece in steps])
+        for j, name in enumerate(g.names):
+            took = ran[name][rows]
+            if baseline is not None and took.any():
+                width = g.width[j]  # the region's own channels: the rest is padding
+                moved[took, j, :width] = np.clip(
+                    now[took, j, :width] + baseline(name, moved[took, j, :width]
+                                                    - now[took, j, :width]),
+                    g.lo[j, :width], g.hi[j, :width])
+            padded[:, g.columns[j]] = np.where(took[:, None], moved[:, j], now[:, j])
+    out[rows] = padded[:, :-1]
+    return out
+
+
+def _faces(rig: Rig, identity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rest landmarks (N, 70, 3) and pivots (N, J, 3) of identities (N, K), each distinct
+    one made alone and kept (a matrix product over many rows rounds by how many there
+    are; an estimate changes a few times a second, so few are distinct)."""
+    made = _made(rig)
+    basis = identity_basis()
+    out = []
+    for row in np.ascontiguousarray(identity, dtype=np.float64):
+        key = row.tobytes()
+        if key not in made:
+            if len(made) >= 64:
+                made.clear()
+            made[key] = (basis.points_for(row[None], rig)[0], basis.joints_for(row[None], rig)[0])
+        out.append(made[key])
+    return np.stack([m[0] for m in out]), np.stack([m[1] for m in out])
+
+
+@identity_cached
+def _made(rig: Rig) -> dict[bytes, tuple[np.ndarray, np.ndarray]]:
+    return {}
+
+
+def _step(rig: Rig, values: np.ndarray, identity: np.ndarray, rotation: np.ndarray,
+          translation: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
+          intrinsics: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per group, its regions' channels (N, R, K) of these frames before and after."""
+    n = len(values)
+    rest, pivots = _faces(rig, identity)
+    origin = pivots[:, list(rig.eye_centres)].mean(axis=1)[:, None]
+    turn = rotation @ CAMERA_FROM_BVH / 100.0   # head-local cm → camera metres
+    scaled = np.concatenate([rest[:, list(_SCALE_POINTS)],
+                             posed_points(rig, values, rest, pivots)], axis=1)
+    x = (scaled - origin) @ turn.transpose(0, 2, 1) + translation[:, None]  # camera metres
+    focal, centre = intrinsics[:, None, :2], intrinsics[:, None, 2:]
+    seen = x[..., :2] / x[..., 2:] * focal + centre                   # (N, 2 + P, 2)
+    scale = np.hypot(*(seen[:, 0] - seen[:, 1]).T)[:, None, None, None]  # outer eye corners
+    x, seen = x[:, 2:], seen[:, 2:]
+    scratch = np.concatenate([values, np.zeros((n, 1))], axis=1)
+    out = []
+    for g in _groups(rig):
+        xg, sg = x[:, g.index], seen[:, g.index]                       # (N, R, P, ...)
+        z = xg[..., 2:, None]                                          # (N, R, P, 1, 1)
+        # d(pixels)/d(channel): the rest Jacobian turned by the head, through the projection
+        d_x = turn[:, None, None] @ g.jacobian                         # (N, R, P, 3, K)
+        jac = (focal[:, None, :, :, None] * (d_x[..., :2, :] - xg[..., :2, None] / z
+                                             * d_x[..., 2:, :]) / z)  # (N, R, P, 2, K)
+        w = (visible[:, g.points] * g.weight)[..., None]               # (N, R, P, 1)
+        jac = (jac * (w[..., None] / scale[..., None])).reshape(n, len(g.names), -1,
+                                                               g.columns.shape[1])
+        residual = ((sg - pixels[:, g.points]) * w / scale).reshape(n, len(g.names), -1, 1)
+        jt = jac.transpose(0, 1, 3, 2)
+        normal = jt @ jac + (0.01 / SIGMA_DEG) ** 2 * np.eye(g.columns.shape[1])
+        step = np.linalg.solve(normal, -(jt @ residual))[..., 0]
+        now = scratch[:, g.columns]                                    # scratch column: 0
+        out.append((now, np.clip(now + step, g.lo, g.hi)))
+    return out

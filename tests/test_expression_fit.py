@@ -1,0 +1,111 @@
+"""The brow and mouth channels fitted to the landmarks (face/expression_fit.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mocapnet_total import FaceCapture
+from mocapnet_total.evaluate.real import face_landmarker_folder, load_real_set
+from mocapnet_total.face.expression_fit import (
+    FIT_REGIONS,
+    Baseline,
+    _tables,
+    fit_expression,
+    posed_points,
+)
+from mocapnet_total.face.identity import identity_basis
+from mocapnet_total.face.rig import load_rig, pose_points
+from mocapnet_total.face.sampling import VIDEO_CAMERA, render_faces
+from mocapnet_total.shipped import samples_dir
+
+
+def test_the_cut_down_forward_model_is_the_rigs() -> None:
+    """posed_points poses only the fitted landmarks, from the rotated joints alone: the
+    same points as the rig's own forward kinematics, any identity, any expression."""
+    rig, basis = load_rig(), identity_basis()
+    rng = np.random.default_rng(3)
+    values = rng.normal(0, 15, (40, len(rig.channels)))
+    identity = rng.normal(0, 1.5, (40, len(basis.names)))
+    rest, pivots = basis.points_for(identity, rig), basis.joints_for(identity, rig)
+    expected = pose_points(rig, values, rest, pivots)[:, _tables(rig).points]
+    np.testing.assert_allclose(posed_points(rig, values, rest, pivots), expected, atol=1e-12)
+
+
+def test_one_step_from_wrong_values_lands_near_the_rendered_truth() -> None:
+    """Faces rendered by the rig with known brow and mouth channels, seen at a known pose
+    without noise; the step starts 6° off on every fitted channel (what the networks
+    get wrong on real faces) and ends within a third of that on average."""
+    rig = load_rig()
+    names = [c.name for c in rig.channels]
+    fitted = [names.index(c) for r in FIT_REGIONS for c in r.channels]
+    rng = np.random.default_rng(8)
+    n = 64
+    truth = np.zeros((n, len(names)))
+    lo = np.array([rig.channels[c].lo for c in fitted])
+    hi = np.array([rig.channels[c].hi for c in fitted])
+    truth[:, fitted] = rng.uniform(lo + 0.3 * (hi - lo), hi - 0.3 * (hi - lo), (n, len(fitted)))
+    yaw = np.radians(rng.uniform(-30, 30, n))
+    rotation = np.zeros((n, 3, 3))
+    rotation[:, 0, 0] = rotation[:, 2, 2] = np.cos(yaw)
+    rotation[:, 0, 2], rotation[:, 2, 0] = np.sin(yaw), -np.sin(yaw)
+    rotation[:, 1, 1] = 1.0
+    translation = np.tile([0.0, 0.0, 0.6], (n, 1))
+    camera = np.tile(np.asarray(VIDEO_CAMERA, dtype=float), (n, 1))
+    identity = np.zeros((n, len(identity_basis().names)))
+    pixels, _ = render_faces(rig, truth, identity, rotation, translation, camera)
+    start = truth.copy()
+    start[:, fitted] += rng.choice([-6.0, 6.0], (n, len(fitted)))
+    ran = {r: np.ones(n, dtype=bool) for r in ("reye", "leye", "mouth")}
+    out = fit_expression(rig, start, identity, rotation, translation, pixels,
+                         np.ones((n, 70), dtype=bool), camera, ran)
+    before = np.abs(start[:, fitted] - truth[:, fitted]).mean()
+    after = np.abs(out[:, fitted] - truth[:, fitted]).mean()
+    assert after < before / 3, (before, after)
+    others = [k for k in range(len(names)) if k not in fitted]
+    np.testing.assert_array_equal(out[:, others], start[:, others])  # lids, gaze: kept
+    ran["mouth"][::2] = False  # a region that did not run keeps its values
+    skip = fit_expression(rig, start, identity, rotation, translation, pixels,
+                          np.ones((n, 70), dtype=bool), camera, ran)
+    mouth = [names.index(c) for c in FIT_REGIONS[2].channels]
+    np.testing.assert_array_equal(skip[::2][:, mouth], start[::2][:, mouth])
+    np.testing.assert_array_equal(skip[1::2], out[1::2])
+
+
+def test_the_baseline_keeps_a_corrections_motion_and_drops_its_level() -> None:
+    """A correction of a constant 10° plus a swing: after a few baseline lengths only
+    the swing is left; split anywhere, the same bits."""
+    t = np.arange(900)
+    correction = (10.0 + 3.0 * np.sin(2 * np.pi * t / 30.0))[:, None] * np.ones((1, 2))
+    whole = Baseline()("mouth", correction)
+    assert np.abs(whole[600:].mean(axis=0)).max() < 0.2
+    swing = whole[600:, 0]
+    assert np.corrcoef(swing, correction[600:, 0])[0, 1] > 0.99
+    split = Baseline()
+    parts = [split("mouth", correction[a:b]) for a, b in ((0, 1), (1, 300), (300, 900))]
+    np.testing.assert_array_equal(np.concatenate(parts), whole)
+    other = split("reye", correction[:5])  # each region its own mean
+    np.testing.assert_array_equal(other, Baseline()("reye", correction[:5]))
+
+
+@pytest.mark.parametrize("clip", ["single_face", "face_noface", "WolfgangLanger_Pexels"])
+def test_the_lips_move_with_face_landmarkers_on_every_shipped_clip(clip: str) -> None:
+    """Real MediaPipe landmarks of the shipped clips against Face Landmarker's own
+    blendshapes on the same frames: the upper lip (oris05, raised when negative) with
+    mouthUpperUp, the lower lip (oris01) with mouthLowerDown, both sides. The networks
+    alone had the wrong sign on the two near-still clips (r −0.67 to −0.02)."""
+    rs = load_real_set(samples_dir() / "landmarks" / f"{clip}.jsonl.gz")
+    seq = rs.sequence
+    b = FaceCapture().process_batch(seq.face, seq.image_size,
+                                    timestamps=np.asarray(seq.frames, dtype=float) / seq.fps)
+    fl = np.load(face_landmarker_folder() / f"{clip}.npz")
+    names = [str(x) for x in fl["blendshape_names"]]
+    _, ours, theirs = np.intersect1d(rs.frames, fl["frames"], return_indices=True)
+    values = b.values[rs.keep][ours]
+    for shape, channel, sign in (("mouthUpperUpLeft", "oris05_Xrotation", -1),
+                                 ("mouthUpperUpRight", "oris05_Xrotation", -1),
+                                 ("mouthLowerDownLeft", "oris01_Xrotation", 1),
+                                 ("mouthLowerDownRight", "oris01_Xrotation", 1)):
+        r = np.corrcoef(sign * values[:, b.channel_names.index(channel)],
+                        fl["blendshapes"][theirs, names.index(shape)])[0, 1]
+        assert r > 0.15, (shape, r)
