@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -98,10 +99,11 @@ class Baseline:
     (structure from motion learns only the rigid points) it also fits their shape: a
     constant correction, often large: on 300-frame videos of MediaPipe's canonical face
     with every fitted channel moving, the channels' mean error went from the networks'
-    4.9° to 8.0° though their correlation with the truth rose from 0.78 to 0.86. The
+    4.9° to 8.1° though their correlation with the truth rose from 0.78 to 0.85. The
     networks' level over a video is unbiased over faces; the step's changes are not. So
-    the video keeps the networks' level and the step's motion: 4.8° and 0.86 there.
-    Frame by frame in plain floats, so any batch split gives the same bits."""
+    the video keeps the networks' level and the step's motion: 4.7° and 0.86 there
+    (docs/accuracy.md, session 9). Frame by frame in plain floats, so any batch split
+    gives the same bits."""
 
     def __init__(self, frames: float = BASELINE_FRAMES) -> None:
         self.rate = 1.0 / float(frames)
@@ -143,6 +145,8 @@ class _Tables:
     pair_point: np.ndarray  # (E,) each skin entry's landmark (sorted), under a turned joint
     pair_joint: np.ndarray  # (E,) its joint
     pair_weight: np.ndarray  # (E,) its weight
+    starts: np.ndarray  # where each point's entries begin
+    owners: np.ndarray  # and whose they are
     jacobian: np.ndarray  # (70, 3, C) head-local cm per degree, at rest, mean face
 
 
@@ -200,9 +204,11 @@ def _tables(rig: Rig) -> _Tables:
                 pair_point.append(k)
                 pair_joint.append(local[j])
                 pair_weight.append(w)
+    pair_point = np.array(pair_point)  # sorted: entries come point by point
+    starts = np.flatnonzero(np.r_[True, np.diff(pair_point) != 0])
     return _Tables(points, rest_weight, np.array(joints), levels, channels, turns,
-                   np.array(pair_point), np.array(pair_joint), np.array(pair_weight),
-                   _rest_jacobian(rig))
+                   pair_point, np.array(pair_joint), np.array(pair_weight), starts,
+                   pair_point[starts], _rest_jacobian(rig))
 
 
 def _axis_parts(axis: str) -> np.ndarray:
@@ -241,11 +247,11 @@ def posed_points(rig: Rig, values: np.ndarray, rest: np.ndarray,
         arm = (pos[:, joints] - pos[:, parents])[..., None]
         shift[:, joints] = shift[:, parents] + (up @ arm)[..., 0]
     p = rest[:, t.points]                                             # (N, P, 3)
-    arm = (p[:, t.pair_point] - pos[:, t.pair_joint])[..., None]      # (N, E, 3, 1)
-    moved = ((world[:, t.pair_joint] @ arm)[..., 0] + shift[:, t.pair_joint]) \
-        * t.pair_weight[:, None]
+    arm = p[:, t.pair_point] - pos[:, t.pair_joint]                   # (N, E, 3)
+    moved = (np.einsum("neij,nej->nei", world[:, t.pair_joint], arm)
+             + shift[:, t.pair_joint]) * t.pair_weight[:, None]
     out = p * t.rest_weight[:, None]
-    np.add.at(out, (slice(None), t.pair_point), moved)  # entries in order, point by point
+    out[:, t.owners] += np.add.reduceat(moved, t.starts, axis=1)  # each point's entries
     return out
 
 
@@ -298,39 +304,50 @@ def _group(rig: Rig, regions: list[FitRegion]) -> _Regions:
                     jacobian, lo, hi, tuple(len(r.channels) for r in regions))
 
 
+PIECE = 256
+"""Frames per step's arrays: beyond this, their size (~40 kB a frame) outgrows the cache."""
+
+
 def fit_video_frames(rig: Rig, points: np.ndarray, values: np.ndarray,
                      ran: Mapping[str, np.ndarray], pose: PersonPose, intrinsics: np.ndarray,
                      threshold: float, baseline: Baseline,
-                     mapper: Callable[..., Iterable[tuple[np.ndarray, np.ndarray]]] = map
-                     ) -> np.ndarray:
+                     mapper: Callable[..., Iterable[Any]] = map) -> np.ndarray:
     """:func:`fit_expression` of a video's frames (N, 70, 3) against the person's face
     (``pose``: its shapes and identity per frame) at a pose solved on
     :data:`FIT_POSE_POINTS`, from the nose's closed-form one: no region's points reach
     it, so a masked region leaves the others bit-identical."""
     visible = points[..., 2] >= threshold
-    rotation, translation = np.empty((len(points), 3, 3)), np.empty((len(points), 3))
-    nose = np.zeros(len(points), dtype=bool)
-    for seg, shape in pose.segments:
-        pixels = points[seg, :, :2]
-        start, nose[seg] = nose_rotation(shape, pixels, visible[seg], intrinsics[seg])
-        rotation[seg], translation[seg] = solve_pose(shape, pixels, visible[seg], start,
-                                                     intrinsics[seg], FIT_POSE_ITERATIONS,
-                                                     points=FIT_POSE_POINTS)
+    shapes = [shape for _, shape in pose.segments]
+    which = np.empty(len(points), dtype=np.intp)
+    for k, (seg, _) in enumerate(pose.segments):
+        which[seg] = k
+
+    def solve(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        rotation, translation = np.empty((len(rows), 3, 3)), np.empty((len(rows), 3))
+        nose = np.zeros(len(rows), dtype=bool)
+        for k in np.unique(which[rows]):
+            sel = which[rows] == k
+            r = rows[sel]
+            start, nose[sel] = nose_rotation(shapes[k], points[r, :, :2], visible[r],
+                                             intrinsics[r])
+            rotation[sel], translation[sel] = solve_pose(
+                shapes[k], points[r, :, :2], visible[r], start, intrinsics[r],
+                FIT_POSE_ITERATIONS, points=FIT_POSE_POINTS)
+        return rotation, translation, nose
+
+    solved = list(mapper(solve, [np.arange(i, min(i + PIECE, len(points)))
+                                 for i in range(0, len(points), PIECE)]))
+    rotation, translation, nose = (np.concatenate([s[k] for s in solved]) for k in range(3))
     return fit_expression(rig, values, pose.identity, rotation, translation, points[..., :2],
                           visible, intrinsics, {r: m & nose for r, m in ran.items()},
                           baseline, mapper)
-
-
-PIECE = 256
-"""Frames per step's arrays: beyond this, their size (~40 kB a frame) outgrows the cache."""
 
 
 def fit_expression(rig: Rig, values: np.ndarray, identity: np.ndarray,
                    rotation: np.ndarray, translation: np.ndarray, pixels: np.ndarray,
                    visible: np.ndarray, intrinsics: np.ndarray,
                    ran: Mapping[str, np.ndarray], baseline: Baseline | None = None,
-                   mapper: Callable[..., Iterable[tuple[np.ndarray, np.ndarray]]] = map
-                   ) -> np.ndarray:
+                   mapper: Callable[..., Iterable[Any]] = map) -> np.ndarray:
     """Channel values (N, C, the rig's order) after one step on frames (N, 70, 2) seen
     by cameras (N, 4), the head at ``rotation`` (N, 3, 3), ``translation`` (N, 3), the
     face of ``identity`` (N, K); each :class:`FitRegion` on its frames in ``ran``.
