@@ -109,3 +109,25 @@ def test_the_lips_move_with_face_landmarkers_on_every_shipped_clip(clip: str) ->
         r = np.corrcoef(sign * values[:, b.channel_names.index(channel)],
                         fl["blendshapes"][theirs, names.index(shape)])[0, 1]
         assert r > 0.15, (shape, r)
+
+
+def test_a_frame_the_step_cannot_read_keeps_the_networks_values() -> None:
+    """A head pose behind the camera (z = 0 at the face: the projection divides by it)
+    or landmarks that are not numbers where marked occluded: those frames keep their
+    values, the others are stepped as ever, and nothing turns into NaN."""
+    rig = load_rig()
+    n = 4
+    values = np.random.default_rng(1).normal(0, 5, (n, len(rig.channels)))
+    identity = np.zeros((n, len(identity_basis().names)))
+    rotation = np.repeat(np.eye(3)[None], n, axis=0)
+    translation = np.tile([0.0, 0.0, 0.6], (n, 1))
+    translation[1] = [0.0, 0.0, 0.0]
+    camera = np.tile(np.asarray(VIDEO_CAMERA, dtype=float), (n, 1))
+    pixels, _ = render_faces(rig, values, identity, rotation, np.tile([0.0, 0.0, 0.6], (n, 1)),
+                             camera)
+    ran = {r: np.ones(n, dtype=bool) for r in ("reye", "leye", "mouth")}
+    out = fit_expression(rig, values, identity, rotation, translation, pixels,
+                         np.ones((n, 70), dtype=bool), camera, ran)
+    assert np.isfinite(out).all()
+    np.testing.assert_array_equal(out[1], values[1])
+    np.testing.assert_allclose(out[[0, 2, 3]], values[[0, 2, 3]], atol=0.5)  # already fits

@@ -342,7 +342,7 @@ class FaceCapture:
             descriptors[region] = d.matrix if ok.all() else d.matrix * ok[:, None, None]
             values[:, self._out_cols[region]] = out
             status[region][~ok] = "missing"
-        # 3b. the eye and mouth channels fitted to the landmarks they move
+        # 3b. the brow and mouth channels fitted to the landmarks they move (video)
         if self.expression_fit:
             self._fit_expression(pts, values, status, pose, intr)
         # 4. eyes move together: an eye that did not run copies the one that did

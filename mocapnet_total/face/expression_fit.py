@@ -75,6 +75,7 @@ networks' (fitted too, their agreement with Face Landmarker's blinks fell from 0
 nose's base, which levator06 lifts: it is one of the head pose's rigid points."""
 
 _SCALE_POINTS = (36, 45)  # the outer eye corners: residuals count in their distance
+_NEAREST_M = 0.05  # a fitted landmark nearer the camera than this: the frame is skipped
 
 FIT_POSE_POINTS = np.concatenate([NOSE, CONTOUR])
 """What the fit's head pose is solved on: the nose and the jaw line above the mouth,
@@ -416,6 +417,7 @@ def _step(rig: Rig, values: np.ndarray, identity: np.ndarray, rotation: np.ndarr
     seen = x[..., :2] / x[..., 2:] * focal + centre                   # (N, 2 + P, 2)
     scale = np.hypot(*(seen[:, 0] - seen[:, 1]).T)[:, None, None, None]  # outer eye corners
     x, seen = x[:, 2:], seen[:, 2:]
+    behind = (x[..., 2] < _NEAREST_M).any(axis=1)  # no face there: the step would be noise
     scratch = np.concatenate([values, np.zeros((n, 1))], axis=1)
     out = []
     for g in _groups(rig):
@@ -431,7 +433,12 @@ def _step(rig: Rig, values: np.ndarray, identity: np.ndarray, rotation: np.ndarr
         residual = ((sg - pixels[:, g.points]) * w / scale).reshape(n, len(g.names), -1, 1)
         jt = jac.transpose(0, 1, 3, 2)
         normal = jt @ jac + (0.01 / SIGMA_DEG) ** 2 * np.eye(g.columns.shape[1])
-        step = np.linalg.solve(normal, -(jt @ residual))[..., 0]
+        rhs = -(jt @ residual)
+        bad = ~(np.isfinite(normal).all(axis=(-2, -1)) & np.isfinite(rhs).all(axis=(-2, -1)))
+        bad |= behind[:, None]
+        if bad.any():  # a pose behind the camera, say: that frame keeps the networks' values
+            normal[bad], rhs[bad] = np.eye(g.columns.shape[1]), 0.0
+        step = np.linalg.solve(normal, rhs)[..., 0]
         now = scratch[:, g.columns]                                    # scratch column: 0
         out.append((now, np.clip(now + step, g.lo, g.hi)))
     return out
