@@ -278,11 +278,11 @@ class _ChannelWriter(Closing):
         elif len(texts) != values.size + len(frames):
             raise ValueError(f"{len(texts)} texts for {len(frames)} frames of "
                              f"{len(self.names)} channels and a time")
-        self._emit(self._rows(frames, texts, values, extras))
+        self._emit(self._rows(frames, times, texts, values, extras))
         self._last_frame = int(frames[-1])
         self.frames_written += len(frames)
 
-    def _rows(self, frames: NDArray[np.int64], texts: Sequence[str],
+    def _rows(self, frames: NDArray[np.int64], times: NDArray[np.float64], texts: Sequence[str],
               values: NDArray[np.float64],
               extras: Sequence[dict[str, Any]] | Mapping[str, Any] | None) -> str:
         raise NotImplementedError
@@ -317,7 +317,7 @@ class ChannelCsvWriter(_ChannelWriter):
              extra: dict[str, Any]) -> str:
         return ",".join((str(frame), format_number(t), *map(format_number, values.tolist())))
 
-    def _rows(self, frames: NDArray[np.int64], texts: Sequence[str],
+    def _rows(self, frames: NDArray[np.int64], times: NDArray[np.float64], texts: Sequence[str],
               values: NDArray[np.float64],
               extras: Sequence[dict[str, Any]] | Mapping[str, Any] | None) -> str:
         row = "%d," + ",".join(["%s"] * (len(self.names) + 1))
@@ -342,13 +342,12 @@ class ChannelJsonlWriter(_ChannelWriter):
                "channels": dict(zip(self.names, values.tolist(), strict=True)), **extra}
         return json.dumps(obj, separators=(",", ":"), allow_nan=False, default=_jsonable)
 
-    def _rows(self, frames: NDArray[np.int64], texts: Sequence[str],
+    def _rows(self, frames: NDArray[np.int64], times: NDArray[np.float64], texts: Sequence[str],
               values: NDArray[np.float64],
               extras: Sequence[dict[str, Any]] | Mapping[str, Any] | None) -> str:
         if extras is not None and not isinstance(extras, Mapping):  # a dict a frame
             return "\n".join(self._row(int(f), float(t), v, e) for f, t, v, e in
-                             zip(frames, texts[::len(self.names) + 1], values, extras,
-                                 strict=True))
+                             zip(frames, times, values, extras, strict=True))
         _check_extra_keys(extras or {})
         members, leaves = json_columns(extras or {}, len(frames))
         names = ",".join(json.dumps(n).replace("%", "%%") + ":%s" for n in self.names)
