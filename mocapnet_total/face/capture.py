@@ -344,7 +344,7 @@ class FaceCapture:
             status[region][~ok] = "missing"
         # 3b. the brow and mouth channels fitted to the landmarks they move (video)
         if self.expression_fit:
-            self._fit_expression(pts, values, status, pose, intr)
+            self._fit_expression(pts, values, status, pose, intr, pool)
         # 4. eyes move together: an eye that did not run copies the one that did
         if self.eyes_together:
             self._fill_eye(values, status)
@@ -526,8 +526,7 @@ class FaceCapture:
 
     def _fit_expression(self, pts: np.ndarray, values: np.ndarray,
                         status: dict[str, np.ndarray], pose: PersonPose,
-                        intr: np.ndarray) -> None:
-        pool = self._pool if len(pts) >= _PARALLEL_MIN_FRAMES else None
+                        intr: np.ndarray, pool: ThreadPoolExecutor | None) -> None:
         values[:, self._rig_cols] = fit_video_frames(
             self.rig, pts, values[:, self._rig_cols],
             {r: status[r] == "ok" for r in ("reye", "leye", "mouth")}, pose, intr,
