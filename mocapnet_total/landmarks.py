@@ -133,7 +133,9 @@ def occlude_far_points(face: np.ndarray, image_size: tuple[float, float]
 def check_points(points: object, threshold: float = OCCLUSION_THRESHOLD) -> np.ndarray:
     """``points`` as float frames (N, 70, 3) of x_px, y_px, confidence, or an InputError
     that names the frame and point at fault: the face stage's door. A coordinate that is
-    not finite is allowed only on a point whose confidence says occluded."""
+    not finite is allowed only on a point whose confidence says occluded, and comes back
+    as 0 (a copy): such a point weighs nothing anywhere, but NaN times a weight of 0 is
+    NaN, which took a whole frame's head pose (or a faceless frame, the capture) down."""
     try:
         pts = np.asarray(points, dtype=float)
     except (TypeError, ValueError):
@@ -157,4 +159,7 @@ def check_points(points: object, threshold: float = OCCLUSION_THRESHOLD) -> np.n
         f, p = np.argwhere(bad)[0]
         raise InputError(f"frame {f}, point {p}: coordinates {pts[f, p, :2]} are not "
                          "finite but its confidence says visible")
+    pts = pts.copy()
+    xy = pts[..., :2]
+    xy[~np.isfinite(xy)] = 0.0
     return pts

@@ -183,6 +183,24 @@ def test_nan_empty_and_bad_confidence_get_clear_errors(fc: FaceCapture,
     assert np.isfinite(fc.process(pts, SIZE).head_translation).all()
 
 
+def test_occluded_nan_points_and_faceless_nan_frames_on_video_give_finite_output() -> None:
+    """Detectors write NaN for what they did not see: an unseen nose tip, jaw-line point
+    or eye corner, and whole frames without a face. On video (the person learnt, the
+    expression fitted) that crashed the capture and turned the head pose into NaN."""
+    from mocapnet_total.face.sampling import VIDEO_CAMERA, synthetic_video
+
+    v = synthetic_video(np.random.default_rng(7), 120, noise=0.01)
+    pts = v.points.copy()
+    for frames, point in ((slice(10, 40), 30), (slice(20, 50), 0), (slice(30, 60), 36)):
+        pts[frames, point] = [np.nan, np.nan, 0.0]
+    pts[70:80] = [np.nan, np.nan, 0.0]
+    b = FaceCapture().process_batch(pts, SIZE, VIDEO_CAMERA, np.arange(120) / 30.0)
+    for name in ("values", "head_rotation", "head_translation", "identity"):
+        assert np.isfinite(getattr(b, name)).all(), name
+    head = b.regions["head"]
+    assert (head[70:80] == "held").all() and (head[60:70] == "ok").all()
+
+
 def test_gaze_target_hits_a_screen_in_front_and_misses_behind(fc: FaceCapture,
                                                               faces: np.ndarray) -> None:
     r = fc.process(faces[0], SIZE)
