@@ -10,11 +10,14 @@ import pytest
 
 from mocapnet_total.evaluate.face_landmarker import compare_rotations
 from mocapnet_total.face.capture import FaceCapture
+from mocapnet_total.face.head_pose import _exp_so3
 from mocapnet_total.face.person import (
     BLOCK,
     GAUGE,
     POSE_POINTS,
+    free_pose,
     mean_face,
+    project,
     similarity_onto,
     solve_pose,
     symmetric,
@@ -22,6 +25,7 @@ from mocapnet_total.face.person import (
 )
 from mocapnet_total.face.rig import Rig, align_to_rig, load_rig, rig_with_shape
 from mocapnet_total.face.sampling import VIDEO_CAMERA, SyntheticVideo, synthetic_video
+from mocapnet_total.geometry import rotation_angle
 from mocapnet_total.mediapipe_map import MEDIAPIPE_TO_IBUG68
 
 SIZE = (1280, 720)
@@ -288,3 +292,34 @@ def test_armature_person_writes_the_learnt_face_into_the_bvh_header(tmp_path: Pa
         for arm in errors:
             errors[arm].append(_similarity_error(pivots[arm], true))
     assert np.mean(errors["person"]) < 0.8 * np.mean(errors["mocapnet"]), errors
+
+
+def test_gauss_newton_recovers_a_known_pose_and_no_frame_depends_on_its_batch() -> None:
+    """Noise-free projections of the mean face under known poses: Gauss–Newton from 3°
+    off lands on them, the free pose (nose and jaw line, one step from the nose's closed
+    form) within 1°, and each frame alone gives the bits it gets among the others."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(3)
+    n = 40
+    truth = Rotation.from_euler("yxz", rng.uniform(-30, 30, (n, 3)), degrees=True).as_matrix()
+    t = np.c_[rng.uniform(-0.05, 0.05, (n, 2)), rng.uniform(0.4, 0.8, n)]
+    intr = np.tile([900.0, 900.0, 640.0, 360.0], (n, 1))
+    px = project(mean_face(), truth, t, intr)
+    seen = np.ones((n, 70), dtype=bool)
+    start = Rotation.from_rotvec(rng.normal(0, 0.03, (n, 3))).as_matrix() @ truth
+    r, tt = solve_pose(mean_face(), px, seen, start, intr, iterations=4)
+    assert rotation_angle(r, truth).max() < 1e-4
+    np.testing.assert_allclose(tt, t, atol=1e-9)
+    free, _, ok = free_pose(mean_face(), px, seen, intr)
+    off = rotation_angle(free, truth)  # one step from a scaled-orthographic start
+    assert ok.all() and off.max() < 1.0 and off.mean() < 0.2
+    for i in (0, 17, n - 1):
+        alone = solve_pose(mean_face(), px[i:i + 1], seen[i:i + 1], start[i:i + 1],
+                           intr[i:i + 1], iterations=4)
+        np.testing.assert_array_equal(alone[0][0], r[i])
+        np.testing.assert_array_equal(free_pose(mean_face(), px[i:i + 1], seen[i:i + 1],
+                                                intr[i:i + 1])[0][0], free[i])
+    omega = np.r_[np.zeros((1, 3)), [[1e-9, 0, 0]], rng.normal(0, 1.0, (20, 3))]
+    np.testing.assert_allclose(_exp_so3(omega), Rotation.from_rotvec(omega).as_matrix(),
+                               atol=1e-15)

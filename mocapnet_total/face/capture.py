@@ -321,7 +321,8 @@ class FaceCapture:
         pipelined = pool is not None
         if self.person:
             pose = track(self._person, pts, intr, head_camera, head_ran, self.threshold,
-                         video=self.policy == "hold", ready=ready if pipelined else None)
+                         video=self.policy == "hold", ready=ready if pipelined else None,
+                         free=self.expression_fit)
         else:
             pose = PersonPose.networks_only(pts, head_camera, head_ran, self._rigid)
             if pipelined:
@@ -344,7 +345,8 @@ class FaceCapture:
             status[region][~ok] = "missing"
         # 3b. the brow and mouth channels fitted to the landmarks they move (video)
         if self.expression_fit:
-            self._fit_expression(pts, values, status, pose, intr, pool)
+            self._fit_expression(pts, values, {r: results[r][1] for r in results}, pose,
+                                 intr, pool)
         # 4. eyes move together: an eye that did not run copies the one that did
         if self.eyes_together:
             self._fill_eye(values, status)
@@ -525,12 +527,12 @@ class FaceCapture:
             values[i, self._out_cols["head"]] = neck1_from_head_rotation(rotation[i][None])[0]
 
     def _fit_expression(self, pts: np.ndarray, values: np.ndarray,
-                        status: dict[str, np.ndarray], pose: PersonPose,
+                        ran: dict[str, np.ndarray], pose: PersonPose,
                         intr: np.ndarray, pool: ThreadPoolExecutor | None) -> None:
+        """The fit on the frames where each region's network ran (``ran``)."""
         values[:, self._rig_cols] = fit_video_frames(
-            self.rig, pts, values[:, self._rig_cols],
-            {r: status[r] == "ok" for r in ("reye", "leye", "mouth")}, pose, intr,
-            self.threshold, self._baseline, map if pool is None else pool.map)
+            self.rig, pts, values[:, self._rig_cols], ran, pose, intr, self.threshold,
+            self._baseline, map if pool is None else pool.map)
 
     def _translation(self, pts: np.ndarray, rotation: np.ndarray, intr: np.ndarray,
                      pose: PersonPose) -> np.ndarray:

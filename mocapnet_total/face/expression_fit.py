@@ -34,10 +34,11 @@ from mocapnet_total.armature import axis_rotation
 from mocapnet_total.caching import identity_cached
 from mocapnet_total.camera import CAMERA_FROM_BVH
 from mocapnet_total.face.identity import identity_basis
-from mocapnet_total.face.person import CONTOUR, NOSE, PersonPose, nose_rotation, solve_pose
+from mocapnet_total.face.person import PersonPose, free_pose
 from mocapnet_total.face.rig import ROTATION_ORDER, Rig, pose_points
+from mocapnet_total.linear_solve import solve
 
-__all__ = ["BASELINE_FRAMES", "FIT_POSE_ITERATIONS", "FIT_POSE_POINTS", "FIT_REGIONS",
+__all__ = ["BASELINE_FRAMES", "FIT_REGIONS",
            "SIGMA_DEG", "Baseline", "FitRegion", "fit_expression", "fit_video_frames",
            "posed_points"]
 
@@ -77,16 +78,6 @@ nose's base, which levator06 lifts: it is one of the head pose's rigid points.""
 _SCALE_POINTS = (36, 45)  # the outer eye corners: residuals count in their distance
 _NEAREST_M = 0.05  # a fitted landmark nearer the camera than this: the frame is skipped
 
-FIT_POSE_POINTS = np.concatenate([NOSE, CONTOUR])
-"""What the fit's head pose is solved on: the nose and the jaw line above the mouth,
-which no region holds. On the full head pose (the eye corners too) masking an eye moved
-the mouth's fit; on these the fit measured as well or better (synthetic videos of the
-head-pose package's mean face, the lids then fitted too: the fitted channels'
-correlation with the truth 0.937 against 0.927). The nose alone (its closed-form pose)
-was too rough: 0.84."""
-FIT_POSE_ITERATIONS = 1
-"""Gauss–Newton steps of that pose from the nose's: a second measured no better."""
-
 BASELINE_FRAMES = 90.0
 """On video, the step's correction less its running mean over about this many frames
 (3 s at 30 fps; :class:`Baseline`)."""
@@ -115,17 +106,28 @@ class Baseline:
 
     def __call__(self, region: str, correction: np.ndarray) -> np.ndarray:
         """``correction`` (F, K) of one region's frames in order, less the running mean."""
-        rows = correction.tolist()
-        mean = self._mean.get(region)
+        return self.remove((region,), (slice(0, correction.shape[1]),),
+                           np.ones((len(correction), 1), dtype=bool), correction)
+
+    def remove(self, regions: tuple[str, ...], blocks: tuple[slice, ...], took: np.ndarray,
+               correction: np.ndarray) -> np.ndarray:
+        """``correction`` (F, K) of frames in order, each region's columns ``blocks``
+        less its running mean where it ran (``took`` (F, R)); elsewhere as it was."""
+        rows, flags = correction.tolist(), took.tolist()
+        means = [self._mean.get(r) for r in regions]
+        spans = [(b.start, b.stop) for b in blocks]
         rate = self.rate
-        for row in rows:
-            if mean is None:
-                mean = list(row)
-            else:
-                mean = [m + rate * (c - m) for m, c in zip(mean, row, strict=True)]
-            row[:] = [c - m for c, m in zip(row, mean, strict=True)]
-        if mean is not None:
-            self._mean[region] = mean
+        for row, flag in zip(rows, flags, strict=True):
+            for j, (a, b) in enumerate(spans):
+                if flag[j]:
+                    part, mean = row[a:b], means[j]
+                    mean = list(part) if mean is None else [
+                        m + rate * (c - m) for m, c in zip(mean, part, strict=True)]
+                    means[j] = mean
+                    row[a:b] = [c - m for c, m in zip(part, mean, strict=True)]
+        for r, mean in zip(regions, means, strict=True):
+            if mean is not None:
+                self._mean[r] = mean
         return np.array(rows, dtype=np.float64).reshape(correction.shape)
 
 
@@ -143,17 +145,17 @@ class _Tables:
     levels: tuple[tuple[np.ndarray, np.ndarray], ...]  # joints under a rotated one, parents
     channels: np.ndarray  # (2, D) each joint's first and second channel (C: none)
     turns: np.ndarray  # (2, 3, D, 3, 3) their axes: R(θ) = P + cos θ·Q + sin θ·S
-    pair_point: np.ndarray  # (E,) each skin entry's landmark (sorted), under a turned joint
+    pair_point: np.ndarray  # (E,) each skin entry's landmark, under a turned joint
     pair_joint: np.ndarray  # (E,) its joint
-    pair_weight: np.ndarray  # (E,) its weight
-    starts: np.ndarray  # where each point's entries begin
-    owners: np.ndarray  # and whose they are
+    gather: np.ndarray  # (P, E) each point's entries' weights: the skinning, one product
     jacobian: np.ndarray  # (70, 3, C) head-local cm per degree, at rest, mean face
 
 
 @identity_cached
 def _tables(rig: Rig) -> _Tables:
-    points = np.array(sorted({p for r in FIT_REGIONS for p in r.points}))
+    points = np.array([p for r in FIT_REGIONS for p in r.points])  # region by region
+    if len(set(points.tolist())) != len(points):
+        raise ValueError("a landmark is fitted by two regions")
     at = {int(p): k for k, p in enumerate(points)}
     rotated = {int(rig.channel_joint[c]) for c, spec in enumerate(rig.channels)
                if spec.is_rotation}
@@ -205,11 +207,11 @@ def _tables(rig: Rig) -> _Tables:
                 pair_point.append(k)
                 pair_joint.append(local[j])
                 pair_weight.append(w)
-    pair_point = np.array(pair_point)  # sorted: entries come point by point
-    starts = np.flatnonzero(np.r_[True, np.diff(pair_point) != 0])
+    pair_point = np.array(pair_point)
+    gather = np.zeros((len(points), len(pair_point)))
+    gather[pair_point, np.arange(len(pair_point))] = pair_weight
     return _Tables(points, rest_weight, np.array(joints), levels, channels, turns,
-                   pair_point, np.array(pair_joint), np.array(pair_weight), starts,
-                   pair_point[starts], _rest_jacobian(rig))
+                   pair_point, np.array(pair_joint), gather, _rest_jacobian(rig))
 
 
 def _axis_parts(axis: str) -> np.ndarray:
@@ -235,74 +237,76 @@ def posed_points(rig: Rig, values: np.ndarray, rest: np.ndarray,
     faces ``rest`` (N, 70, 3) with bone ``pivots`` (N, J, 3): what
     :func:`~mocapnet_total.face.rig.pose_points` gives for them (to 1e-12), but from the
     rotated joints alone, in a few dozen array operations whatever N is."""
+    return _posed(rig, values, _face_parts(rig, rest, pivots))
+
+
+def _face_parts(rig: Rig, rest: np.ndarray, pivots: np.ndarray) -> tuple[np.ndarray, ...]:
+    """What posing needs of faces (N, ...) whatever the channels, so that one identity's
+    is made once (:func:`_faces`): the rotated joints' pivots (N, D, 3), the points'
+    unturned part (N, P, 3), each skin entry's arm from its joint (N, E, 3), and each
+    level's arms from its parents (N, D_l, 3, 1)."""
     t = _tables(rig)
+    pos = pivots[:, t.joints]
+    p = rest[:, t.points]
+    return (pos, p * t.rest_weight[:, None], p[:, t.pair_point] - pos[:, t.pair_joint],
+            *((pos[:, joints] - pos[:, parents])[..., None] for joints, parents in t.levels))
+
+
+def _posed(rig: Rig, values: np.ndarray, parts: tuple[np.ndarray, ...]) -> np.ndarray:
+    t = _tables(rig)
+    pos, still, arm, *arms = parts
     rad = np.deg2rad(np.concatenate([values, np.zeros((len(values), 1))], axis=1)[:, t.channels])
     cos, sin = np.cos(rad)[..., None, None], np.sin(rad)[..., None, None]   # (N, 2, D, 1, 1)
     turn = t.turns[:, 0] + cos * t.turns[:, 1] + sin * t.turns[:, 2]      # (N, 2, D, 3, 3)
     world = turn[:, 0] @ turn[:, 1]  # each joint's own rotation, for now
-    pos = pivots[:, t.joints]
     shift = pos.copy()  # where each joint's pivot goes
-    for joints, parents in t.levels:
+    for (joints, parents), level in zip(t.levels, arms, strict=True):
         up = world[:, parents]
         world[:, joints] = up @ world[:, joints]
-        arm = (pos[:, joints] - pos[:, parents])[..., None]
-        shift[:, joints] = shift[:, parents] + (up @ arm)[..., 0]
-    p = rest[:, t.points]                                             # (N, P, 3)
-    arm = p[:, t.pair_point] - pos[:, t.pair_joint]                   # (N, E, 3)
-    moved = (np.einsum("neij,nej->nei", world[:, t.pair_joint], arm)
-             + shift[:, t.pair_joint]) * t.pair_weight[:, None]
-    out = p * t.rest_weight[:, None]
-    out[:, t.owners] += np.add.reduceat(moved, t.starts, axis=1)  # each point's entries
-    return out
+        shift[:, joints] = shift[:, parents] + (up @ level)[..., 0]
+    moved = (world[:, t.pair_joint] @ arm[..., None])[..., 0] + shift[:, t.pair_joint]
+    return still + t.gather @ moved                                   # (N, P, 3)
 
 
 @dataclass(frozen=True)
-class _Regions:
-    """Regions of :data:`FIT_REGIONS` padded to one shape, so every region of every
-    frame is one item of the same few array operations (padded points weigh 0, padded
-    channels go to a scratch column and stay put)."""
+class _Fitted:
+    """Every :data:`FIT_REGIONS` region in one system per frame: their points' rows, and
+    their channels' columns. Each point's rows are zero outside its own region's
+    columns, so the normal equations are block-diagonal: an LU of them never mixes two
+    regions (no pivot leaves a block, every cross term is an exact zero), and a region
+    masked on a frame leaves the others' steps bit-identical, in one solve per frame
+    instead of one per region."""
 
-    names: tuple[str, ...]
-    points: np.ndarray  # (R, P) landmarks (padding repeats the region's first)
-    index: np.ndarray  # (R, P) their place in posed_points' output
-    weight: np.ndarray  # (R, P) 1, or 0 where padded
-    columns: np.ndarray  # (R, K) rig channel columns, C (the scratch column) where padded
-    jacobian: np.ndarray  # (R, P, 3, K) the rest Jacobian of each, 0 where padded
-    lo: np.ndarray  # (R, K) the channels' ranges
+    names: tuple[str, ...]  # the regions' FaceCapture names
+    points: np.ndarray  # (P,) landmarks, region after region: posed_points' order
+    columns: np.ndarray  # (K,) rig channel columns, region after region
+    jacobian: np.ndarray  # (P, 3, K) the rest Jacobian, zero outside each point's block
+    lo: np.ndarray  # (K,) the channels' ranges
     hi: np.ndarray
-    width: tuple[int, ...]  # (R,) how many channels each region has
+    blocks: tuple[slice, ...]  # each region's columns in ``columns``
+    prior: np.ndarray  # (K, K) the networks' values: σ = SIGMA_DEG per 1 % of d_outer
 
 
 @identity_cached
-def _groups(rig: Rig) -> tuple[_Regions, ...]:
-    """The brows together, the mouth apart: padded to one shape, the brows (5 points, 2
-    channels) would cost what the mouth (20, 12) does."""
-    return tuple(_group(rig, [r for r in FIT_REGIONS if (r.region == "mouth") == mouth])
-                 for mouth in (False, True))
-
-
-def _group(rig: Rig, regions: list[FitRegion]) -> _Regions:
+def _fitted(rig: Rig) -> _Fitted:
     t = _tables(rig)
     names = [c.name for c in rig.channels]
-    width = max(len(r.points) for r in regions)
-    depth = max(len(r.channels) for r in regions)
-    shape = (len(regions), width)
-    points, weight = np.zeros(shape, dtype=np.intp), np.zeros(shape)
-    columns = np.full((len(regions), depth), len(names), dtype=np.intp)
-    jacobian = np.zeros((*shape, 3, depth))
-    lo, hi = np.zeros((len(regions), depth)), np.zeros((len(regions), depth))
-    for k, r in enumerate(regions):
-        pts, cols = list(r.points), [names.index(c) for c in r.channels]
-        points[k] = pts + [pts[0]] * (width - len(pts))
-        weight[k, :len(pts)] = 1.0
-        columns[k, :len(cols)] = cols
-        jacobian[k, :len(pts), :, :len(cols)] = t.jacobian[pts][:, :, cols]
-        lo[k, :len(cols)] = [rig.channels[c].lo for c in cols]
-        hi[k, :len(cols)] = [rig.channels[c].hi for c in cols]
-    at = {int(p): k for k, p in enumerate(t.points)}
-    index = np.vectorize(at.__getitem__, otypes=[np.intp])(points)
-    return _Regions(tuple(r.region for r in regions), points, index, weight, columns,
-                    jacobian, lo, hi, tuple(len(r.channels) for r in regions))
+    points = [p for r in FIT_REGIONS for p in r.points]
+    columns = [names.index(c) for r in FIT_REGIONS for c in r.channels]
+    jacobian = np.zeros((len(points), 3, len(columns)))
+    blocks, row, col = [], 0, 0
+    for r in FIT_REGIONS:
+        rows, cols = slice(row, row + len(r.points)), slice(col, col + len(r.channels))
+        jacobian[rows, :, cols] = t.jacobian[list(r.points)][:, :, columns[cols]]
+        blocks.append(cols)
+        row, col = rows.stop, cols.stop
+    if points != t.points.tolist():
+        raise ValueError("the fitted points are not in posed_points' order")
+    return _Fitted(tuple(r.region for r in FIT_REGIONS), np.array(points),
+                   np.array(columns), jacobian,
+                   np.array([rig.channels[c].lo for c in columns]),
+                   np.array([rig.channels[c].hi for c in columns]), tuple(blocks),
+                   (0.01 / SIGMA_DEG) ** 2 * np.eye(len(columns)))
 
 
 PIECE = 256
@@ -314,9 +318,20 @@ def fit_video_frames(rig: Rig, points: np.ndarray, values: np.ndarray,
                      threshold: float, baseline: Baseline,
                      mapper: Callable[..., Iterable[Any]] = map) -> np.ndarray:
     """:func:`fit_expression` of a video's frames (N, 70, 3) against the person's face
-    (``pose``: its shapes and identity per frame) at a pose solved on
-    :data:`FIT_POSE_POINTS`, from the nose's closed-form one: no region's points reach
-    it, so a masked region leaves the others bit-identical."""
+    (``pose``: its shapes and identity per frame) at its free pose
+    (:func:`~mocapnet_total.face.person.free_pose`: ``pose.free``, or solved here): no
+    region's points reach it, so a masked region leaves the others bit-identical."""
+    rotation, translation, nose = pose.free or _free_poses(points, pose, threshold,
+                                                           intrinsics, mapper)
+    return fit_expression(rig, values, pose.identity, rotation, translation, points[..., :2],
+                          points[..., 2] >= threshold, intrinsics,
+                          {r: m & nose for r, m in ran.items()}, baseline, mapper)
+
+
+def _free_poses(points: np.ndarray, pose: PersonPose, threshold: float,
+                intrinsics: np.ndarray, mapper: Callable[..., Iterable[Any]]
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each frame's free pose against the shape it was solved with, in pieces."""
     visible = points[..., 2] >= threshold
     shapes = [shape for _, shape in pose.segments]
     which = np.empty(len(points), dtype=np.intp)
@@ -329,19 +344,13 @@ def fit_video_frames(rig: Rig, points: np.ndarray, values: np.ndarray,
         for k in np.unique(which[rows]):
             sel = which[rows] == k
             r = rows[sel]
-            start, nose[sel] = nose_rotation(shapes[k], points[r, :, :2], visible[r],
-                                             intrinsics[r])
-            rotation[sel], translation[sel] = solve_pose(
-                shapes[k], points[r, :, :2], visible[r], start, intrinsics[r],
-                FIT_POSE_ITERATIONS, points=FIT_POSE_POINTS)
+            rotation[sel], translation[sel], nose[sel] = free_pose(
+                shapes[k], points[r, :, :2], visible[r], intrinsics[r])
         return rotation, translation, nose
 
     solved = list(mapper(solve, [np.arange(i, min(i + PIECE, len(points)))
                                  for i in range(0, len(points), PIECE)]))
-    rotation, translation, nose = (np.concatenate([s[k] for s in solved]) for k in range(3))
-    return fit_expression(rig, values, pose.identity, rotation, translation, points[..., :2],
-                          visible, intrinsics, {r: m & nose for r, m in ran.items()},
-                          baseline, mapper)
+    return tuple(np.concatenate([s[k] for s in solved]) for k in range(3))  # type: ignore[return-value]
 
 
 def fit_expression(rig: Rig, values: np.ndarray, identity: np.ndarray,
@@ -355,35 +364,36 @@ def fit_expression(rig: Rig, values: np.ndarray, identity: np.ndarray,
     ``baseline`` (video): the correction less its running mean. ``mapper``: how the
     pieces of :data:`PIECE` frames are stepped (a thread pool's ``map``: side by side,
     the same bits)."""
-    groups = _groups(rig)
-    rows = np.flatnonzero(np.logical_or.reduce([ran[r.region] for r in FIT_REGIONS]))
+    f = _fitted(rig)
+    took = np.stack([ran[name] for name in f.names], axis=1)           # (N, R)
     out = np.array(values, dtype=np.float64)
-    if not len(rows):
+    every = took.all()  # the common case: every region on every frame, no selection
+    rows = slice(None) if every else np.flatnonzero(took.any(axis=1))
+    n = len(out) if every else len(rows)
+    if not n:
         return out
-    pieces = [rows[i:i + PIECE] for i in range(0, len(rows), PIECE)]
+    pieces = [slice(i, i + PIECE) if every else rows[i:i + PIECE] for i in range(0, n, PIECE)]
     steps = list(mapper(lambda r: _step(rig, out[r], identity[r], rotation[r], translation[r],
                                         pixels[r], visible[r], intrinsics[r]), pieces))
-    padded = np.concatenate([out[rows], np.zeros((len(rows), 1))], axis=1)  # + scratch
-    for k, g in enumerate(groups):
-        now = np.concatenate([piece[k][0] for piece in steps])           # (n, R, K)
-        moved = np.concatenate([piece[k][1] for piece in steps])
-        for j, name in enumerate(g.names):
-            took = ran[name][rows]
-            if baseline is not None and took.any():
-                width = g.width[j]  # the region's own channels: the rest is padding
-                moved[took, j, :width] = np.clip(
-                    now[took, j, :width] + baseline(name, moved[took, j, :width]
-                                                    - now[took, j, :width]),
-                    g.lo[j, :width], g.hi[j, :width])
-            padded[:, g.columns[j]] = np.where(took[:, None], moved[:, j], now[:, j])
-    out[rows] = padded[:, :-1]
+    now = out[rows][:, f.columns]
+    moved = steps[0] if len(steps) == 1 else np.concatenate(steps)
+    took = took[rows]
+    if baseline is not None:
+        moved = np.minimum(np.maximum(now + baseline.remove(f.names, f.blocks, took,
+                                                            moved - now), f.lo), f.hi)
+    if every:
+        out[:, f.columns] = moved
+    else:
+        keep = np.repeat(took, [c.stop - c.start for c in f.blocks], axis=1)  # (n, K)
+        out[rows[:, None], f.columns] = np.where(keep, moved, now)
     return out
 
 
-def _faces(rig: Rig, identity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rest landmarks (N, 70, 3) and pivots (N, J, 3) of identities (N, K), each distinct
-    one made alone and kept (a matrix product over many rows rounds by how many there
-    are; an estimate changes a few times a second, so few are distinct)."""
+def _faces(rig: Rig, identity: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The eyeballs' midpoint (N, 1, 3), the outer eye corners (N, 2, 3) and
+    :func:`_face_parts` of identities (N, K), each distinct one made alone and kept (a
+    matrix product over many rows rounds by how many there are; an estimate changes a
+    few times a second, so few are distinct)."""
     made = _made(rig)
     basis = identity_basis()
     out = []
@@ -392,9 +402,14 @@ def _faces(rig: Rig, identity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if key not in made:
             if len(made) >= 64:
                 made.clear()
-            made[key] = (basis.points_for(row[None], rig)[0], basis.joints_for(row[None], rig)[0])
+            rest = basis.points_for(row[None], rig)
+            pivots = basis.joints_for(row[None], rig)
+            made[key] = (pivots[:, list(rig.eye_centres)].mean(axis=1, keepdims=True),
+                         rest[:, list(_SCALE_POINTS)], *_face_parts(rig, rest, pivots))
         out.append(made[key])
-    return np.stack([m[0] for m in out]), np.stack([m[1] for m in out])
+    if len(out) == 1:
+        return out[0]
+    return tuple(np.concatenate(parts) for parts in zip(*out, strict=True))
 
 
 @identity_cached
@@ -404,41 +419,35 @@ def _made(rig: Rig) -> dict[bytes, tuple[np.ndarray, np.ndarray]]:
 
 def _step(rig: Rig, values: np.ndarray, identity: np.ndarray, rotation: np.ndarray,
           translation: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
-          intrinsics: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per group, its regions' channels (N, R, K) of these frames before and after."""
+          intrinsics: np.ndarray) -> np.ndarray:
+    """The fitted channels (N, K, :class:`_Fitted`'s order) of these frames after the
+    step (the networks' where a frame has no usable face)."""
+    f = _fitted(rig)
     n = len(values)
-    rest, pivots = _faces(rig, identity)
-    origin = pivots[:, list(rig.eye_centres)].mean(axis=1)[:, None]
+    origin, corners, *parts = _faces(rig, identity)
     turn = rotation @ CAMERA_FROM_BVH / 100.0   # head-local cm → camera metres
-    scaled = np.concatenate([rest[:, list(_SCALE_POINTS)],
-                             posed_points(rig, values, rest, pivots)], axis=1)
+    scaled = np.concatenate([corners, _posed(rig, values, tuple(parts))], axis=1)
     x = (scaled - origin) @ turn.transpose(0, 2, 1) + translation[:, None]  # camera metres
     focal, centre = intrinsics[:, None, :2], intrinsics[:, None, 2:]
-    seen = x[..., :2] / x[..., 2:] * focal + centre                   # (N, 2 + P, 2)
-    scale = np.hypot(*(seen[:, 0] - seen[:, 1]).T)[:, None, None, None]  # outer eye corners
-    x, seen = x[:, 2:], seen[:, 2:]
-    behind = (x[..., 2] < _NEAREST_M).any(axis=1)  # no face there: the step would be noise
-    scratch = np.concatenate([values, np.zeros((n, 1))], axis=1)
-    out = []
-    for g in _groups(rig):
-        xg, sg = x[:, g.index], seen[:, g.index]                       # (N, R, P, ...)
-        z = xg[..., 2:, None]                                          # (N, R, P, 1, 1)
-        # d(pixels)/d(channel): the rest Jacobian turned by the head, through the projection
-        d_x = turn[:, None, None] @ g.jacobian                         # (N, R, P, 3, K)
-        jac = (focal[:, None, :, :, None] * (d_x[..., :2, :] - xg[..., :2, None] / z
-                                             * d_x[..., 2:, :]) / z)  # (N, R, P, 2, K)
-        w = (visible[:, g.points] * g.weight)[..., None]               # (N, R, P, 1)
-        jac = (jac * (w[..., None] / scale[..., None])).reshape(n, len(g.names), -1,
-                                                               g.columns.shape[1])
-        residual = ((sg - pixels[:, g.points]) * w / scale).reshape(n, len(g.names), -1, 1)
-        jt = jac.transpose(0, 1, 3, 2)
-        normal = jt @ jac + (0.01 / SIGMA_DEG) ** 2 * np.eye(g.columns.shape[1])
-        rhs = -(jt @ residual)
-        bad = ~(np.isfinite(normal).all(axis=(-2, -1)) & np.isfinite(rhs).all(axis=(-2, -1)))
-        bad |= behind[:, None]
-        if bad.any():  # a pose behind the camera, say: that frame keeps the networks' values
-            normal[bad], rhs[bad] = np.eye(g.columns.shape[1]), 0.0
-        step = np.linalg.solve(normal, rhs)[..., 0]
-        now = scratch[:, g.columns]                                    # scratch column: 0
-        out.append((now, np.clip(now + step, g.lo, g.hi)))
-    return out
+    z = x[..., 2:]
+    seen = x[..., :2] / z * focal + centre                            # (N, 2 + P, 2)
+    scale = np.hypot(*(seen[:, 0] - seen[:, 1]).T)                    # outer eye corners
+    x, z, seen = x[:, 2:], z[:, 2:, :, None], seen[:, 2:]
+    behind = (z[:, :, 0, 0] < _NEAREST_M).any(axis=1)  # no face there: the step is noise
+    # d(pixels)/d(channel): the rest Jacobian turned by the head, through the projection
+    d_x = turn[:, None] @ f.jacobian                                  # (N, P, 3, K)
+    jac = focal[..., None] * (d_x[..., :2, :] - x[..., :2, None] / z * d_x[..., 2:, :]) / z
+    vis = visible[:, f.points]
+    w = (vis / scale[:, None])[..., None]                              # (N, P, 1)
+    jac = (jac * w[..., None]).reshape(n, -1, len(f.columns))         # (N, 2P, K)
+    residual = (np.where(vis[..., None], seen - pixels[:, f.points], 0.0) * w).reshape(n, -1, 1)
+    jt = jac.transpose(0, 2, 1)
+    normal = jt @ jac + f.prior
+    rhs = jt @ residual
+    bad = behind
+    if not (np.isfinite(normal).all() and np.isfinite(rhs).all()):
+        bad = bad | ~np.isfinite(normal.sum(axis=(1, 2)) + rhs.sum(axis=(1, 2)))
+    if bad.any():  # a pose behind the camera, say: that frame keeps the networks' values
+        normal[bad], rhs[bad] = np.eye(len(f.columns)), 0.0
+    step = solve(normal, rhs)[..., 0]
+    return np.minimum(np.maximum(values[:, f.columns] - step, f.lo), f.hi)

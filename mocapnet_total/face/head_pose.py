@@ -19,6 +19,7 @@ from mocapnet_total.bvh import default_armature
 from mocapnet_total.camera import CAMERA_FROM_BVH
 from mocapnet_total.geometry import rotate_points
 from mocapnet_total.landmarks import OCCLUSION_THRESHOLD
+from mocapnet_total.linear_solve import solve
 
 NECK1_ORDER = "ZXY"
 
@@ -82,24 +83,24 @@ def solve_translation(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray
     3×3 normal equations have a fixed sparsity (t_x and t_y couple only through t_z),
     so they are solved in closed form from seven weighted sums per frame.
     """
-    if model.ndim == 2:
-        rp = model @ rotation.transpose(0, 2, 1)                     # (N, P, 3)
-    else:
-        rp = np.einsum("nij,npj->npi", rotation, model)
-    fx, fy, cx, cy = (intrinsics[:, i, None] for i in range(4))
+    rp = model @ rotation.transpose(0, 2, 1)                         # (N, P, 3)
+    fx, fy, cx, cy = intrinsics.T[..., None]
     du, dv = pixels[..., 0] - cx, pixels[..., 1] - cy
     bu = du * rp[..., 2] - fx * rp[..., 0]
     bv = dv * rp[..., 2] - fy * rp[..., 1]
-    terms = np.stack([np.ones_like(du), du, dv, du * du + dv * dv, bu, bv,
-                      du * bu + dv * bv], axis=-1)                    # (N, P, 7)
-    sums = (np.asarray(visible, dtype=float)[:, None] @ terms)[:, 0]  # (N, 7)
-    w, su, sv, suu, sbu, sbv, sbd = sums.T
-    w = np.maximum(w, 1e-12)
+    terms = np.stack([du, dv, du * du + dv * dv, bu, bv, du * bu + dv * bv], axis=-1)
+    vis = np.asarray(visible, dtype=float)[:, None]
+    w = np.maximum(vis.sum(axis=-1), 1e-12)                            # (N, 1)
+    su, sv, suu, sbu, sbv, sbd = (vis @ terms)[:, 0].T                 # (N,) each
+    w = w[:, 0]
     # rows 1–2: fx²W t_x − fx Su t_z = fx Bu (and y); row 3 then gives t_z
     spread = suu - (su * su + sv * sv) / w
     tz = (-sbd + (su * sbu + sv * sbv) / w) / np.where(np.abs(spread) > 1e-12, spread, 1e-12)
-    fx, fy = fx[:, 0], fy[:, 0]
-    return np.stack([(sbu + su * tz) / (fx * w), (sbv + sv * tz) / (fy * w), tz], axis=-1)
+    out = np.empty((len(w), 3))
+    out[:, 0] = (sbu + su * tz) / (fx[:, 0] * w)
+    out[:, 1] = (sbv + sv * tz) / (fy[:, 0] * w)
+    out[:, 2] = tz
+    return out
 
 
 @lru_cache(maxsize=1)
@@ -124,61 +125,71 @@ def hip_position(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
     return target - neck1 - np.einsum("nij,j->ni", world, eyes - neck1)
 
 
+_DAMPED = np.eye(6) * 1e-3
+_ROWS = np.zeros((4, 18))
+"""(X', Y', Z', 1) → a point's two Jacobian rows less their x- and y-parts (12), and
+the vector those parts are x and y times (6): see :func:`refine_pose`. Every entry is
+± one term, so the product is exact."""
+_ROWS[2, 1] = _ROWS[0, 8] = _ROWS[0, 13] = _ROWS[3, 3] = _ROWS[3, 10] = 1.0
+_ROWS[1, 2] = _ROWS[2, 6] = _ROWS[1, 12] = _ROWS[3, 17] = -1.0
+
+
 def refine_pose(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
                 rotation: np.ndarray, translation: np.ndarray, intrinsics: np.ndarray,
                 iterations: int = 3, damping: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
     """A few Gauss-Newton steps of the rigid reprojection error, from a starting pose.
 
-    ``model`` (P, 3) head-frame points in metres, ``pixels`` (N, P, 2), ``visible``
-    (N, P) weights (0 drops a point), ``rotation`` (N, 3, 3), ``translation`` (N, 3),
-    ``intrinsics`` (N, 4). The update is R ← exp([ω]×)·R, t ← t + δ. With X = R p + t,
-    x = X/Z: ∂u/∂X = (fx/Z)(1, 0, −x) and ∂X/∂ω = −[R p]×, so the Jacobian's twelve
-    entries per point are written out (a single frame is called often: live capture);
-    vectorised over frames. Frames with fewer than four visible points keep their start.
+    ``model`` (P, 3), or one per frame (N, P, 3), head-frame points in metres,
+    ``pixels`` (N, P, 2), ``visible`` (N, P) weights (0 drops a point), ``rotation``
+    (N, 3, 3), ``translation`` (N, 3), ``intrinsics`` (N, 4). The update is
+    R ← exp([ω]×)·R, t ← t + δ. With X = R p + t, x = X/Z: ∂u/∂X = (fx/Z)(1, 0, −x) and
+    ∂X/∂ω = −[R p]×, so with (X', Y', Z') = R p each point's two rows are
+    (fx/Z)·((0, Z', −Y', 1, 0, 0) + x·c) and (fy/Z)·((−Z', 0, X', 0, 1, 0) + y·c),
+    c = (−Y', X', 0, 0, 0, −1): all of them one exact product of R p (``_ROWS``), so a
+    step is a few dozen array operations whatever N is (a single frame is called often:
+    live capture). Frames with fewer than four visible points keep their start.
     """
-    r = rotation.copy()
-    t = translation.copy()
-    fx, fy, cx, cy = (intrinsics[:, i, None] for i in range(4))
-    w = np.asarray(visible, dtype=float)
-    ok = (w > 0).sum(axis=1) >= 4
-    eye6 = np.eye(6) * damping
-    ju = np.zeros((*w.shape, 6))  # filled in place: np.stack costs more than the maths
-    jv = np.zeros((*w.shape, 6))
+    r, t = rotation, translation
+    n, p = pixels.shape[:2]
+    focal = intrinsics[:, None, :2]                                   # (N, 1, 2)
+    offset = pixels - intrinsics[:, None, 2:]                         # (N, P, 2)
+    weight = np.asarray(visible, dtype=float)
+    w = np.repeat(weight, 2, axis=1)[..., None]                      # (N, 2P, 1)
+    still = (weight > 0).sum(axis=1) < 4
+    eye6 = _DAMPED if damping == 1e-3 else np.eye(6) * damping
     for _ in range(iterations):
-        rp = rotate_points(r, model)  # (N, P, 3)
-        rx, ry, rz = rp[..., 0], rp[..., 1], rp[..., 2]
-        iz = 1.0 / np.maximum(rz + t[:, 2, None], 1e-6)
-        xn, yn = (rx + t[:, 0, None]) * iz, (ry + t[:, 1, None]) * iz
-        gu, gv = fx * iz, fy * iz
-        gux, gvy = gu * xn, gv * yn
-        ju[..., 0], ju[..., 1], ju[..., 2] = -gux * ry, gu * rz + gux * rx, -gu * ry
-        ju[..., 3], ju[..., 5] = gu, -gux                              # (N, P, 6)
-        jv[..., 0], jv[..., 1], jv[..., 2] = -gv * rz - gvy * ry, gvy * rx, gv * rx
-        jv[..., 4], jv[..., 5] = gv, -gvy
-        res_u = fx * xn + cx - pixels[..., 0]
-        res_v = fy * yn + cy - pixels[..., 1]
-        wu, wv = ju * w[..., None], jv * w[..., None]
-        jtj = wu.transpose(0, 2, 1) @ ju + wv.transpose(0, 2, 1) @ jv + eye6
-        jtr = (wu * res_u[..., None]).sum(axis=1) + (wv * res_v[..., None]).sum(axis=1)
-        step = -np.linalg.solve(jtj, jtr[..., None])[..., 0]
-        step[~ok] = 0.0
+        rp = rotate_points(r, model) if model.ndim == 2 else model @ r.transpose(0, 2, 1)
+        x = rp + t[:, None]
+        iz = 1.0 / np.maximum(x[..., 2:], 1e-6)                        # (N, P, 1)
+        xy = x[..., :2] * iz                                          # (N, P, 2)
+        parts = rp @ _ROWS[:3] + _ROWS[3]                             # (N, P, 18)
+        rows = parts[..., :12].reshape(n, p, 2, 6) + xy[..., None] * parts[..., None, 12:]
+        jac = (rows * (focal * iz)[..., None]).reshape(n, 2 * p, 6)
+        res = (focal * xy - offset).reshape(n, 2 * p, 1)
+        jtw = (jac * w).transpose(0, 2, 1)
+        step = -solve(jtw @ jac + eye6, jtw @ res)[..., 0]
+        if still.any():
+            step[still] = 0.0
         r = _exp_so3(step[:, :3]) @ r
         t = t + step[:, 3:]
-    return r, t
+    return r.copy() if r is rotation else r, t.copy() if t is translation else t
+
+
+_SKEW = np.array([[0, 0, 0, 0, 0, -1, 0, 1, 0],
+                  [0, 0, 1, 0, 0, 0, -1, 0, 0],
+                  [0, -1, 0, 1, 0, 0, 0, 0, 0],
+                  [1, 0, 0, 0, 1, 0, 0, 0, 1]], dtype=float)
+"""(ω, c) → [ω]× + c·I flattened, as one product (each entry is ± one term: exact)."""
 
 
 def _exp_so3(omega: np.ndarray) -> np.ndarray:
-    """Rotation matrices (N, 3, 3) of rotation vectors (N, 3) (Rodrigues)."""
-    angle = np.sqrt((omega * omega).sum(axis=1))
-    safe = np.where(angle > 1e-12, angle, 1.0)
-    k = omega / safe[:, None]
-    kk = k[:, :, None] * k[:, None, :] * (1.0 - np.cos(angle))[:, None, None]
-    ks = k * np.sin(angle)[:, None]
-    out = kk + (np.cos(angle)[:, None, None] * np.eye(3))
-    out[:, 0, 1] -= ks[:, 2]
-    out[:, 0, 2] += ks[:, 1]
-    out[:, 1, 0] += ks[:, 2]
-    out[:, 1, 2] -= ks[:, 0]
-    out[:, 2, 0] -= ks[:, 1]
-    out[:, 2, 1] += ks[:, 0]
-    return out
+    """Rotation matrices (N, 3, 3) of rotation vectors (N, 3) (Rodrigues):
+    cos θ·I + (sin θ/θ)·[ω]× + ((1 − cos θ)/θ²)·ωωᵀ."""
+    # + 1e-300: θ = 0 gives sin θ/θ = 1 and (1 − cos θ)/θ² = 0 (times ωωᵀ = 0) without
+    # a branch; any θ² above ~1e-284 absorbs it exactly
+    theta2 = (omega * omega).sum(axis=1, keepdims=True) + 1e-300
+    theta = np.sqrt(theta2)
+    cos = np.cos(theta)
+    linear = np.concatenate([omega * (np.sin(theta) / theta), cos], axis=1) @ _SKEW  # (N, 9)
+    cos_over = (1.0 - cos) / theta2
+    return (omega[:, :, None] * (omega * cos_over)[:, None, :]) + linear.reshape(-1, 3, 3)

@@ -38,6 +38,7 @@ from mocapnet_total.face.identity import identity_basis
 from mocapnet_total.face.rig import Rig, load_rig
 from mocapnet_total.geometry import rotate_points
 from mocapnet_total.landmarks import MIRROR, N_FACE
+from mocapnet_total.linear_solve import solve
 
 POSE_POINTS = np.array([27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 39, 42, 45])
 """Points no expression moves: the nose and the eye corners. Head pose is solved on them
@@ -117,9 +118,8 @@ def project(points: np.ndarray, rotation: np.ndarray, translation: np.ndarray,
             intrinsics: np.ndarray) -> np.ndarray:
     """Pixels (N, P, 2) of head-frame points (P, 3) under poses (N, 3, 3), (N, 3)."""
     x = rotate_points(rotation, points) + translation[:, None, :]
-    z = np.maximum(x[..., 2], 1e-6)
-    fx, fy, cx, cy = (intrinsics[:, i, None] for i in range(4))
-    return np.stack([fx * x[..., 0] / z + cx, fy * x[..., 1] / z + cy], axis=-1)
+    z = np.maximum(x[..., 2:], 1e-6)
+    return intrinsics[:, None, :2] * x[..., :2] / z + intrinsics[:, None, 2:]
 
 
 def triangulate(xn: np.ndarray, weight: np.ndarray, rotation: np.ndarray,
@@ -225,46 +225,112 @@ NOSE = np.arange(27, 36)
 so masking one leaves the shift the others get bit-identical."""
 
 
+_NEXT, _LAST = [1, 2, 0], [2, 0, 1]  # a × b = a[next]·b[last] − a[last]·b[next]
+_TINY4 = 1e-12 * np.eye(4)
+_EYE3 = np.eye(3)
+
+
+def _nose_design(shape: np.ndarray) -> np.ndarray:
+    """The nose points (9, 3) with a column of ones: the affine fit's design matrix."""
+    return np.concatenate([shape[NOSE], np.ones((len(NOSE), 1))], axis=1)
+
+
 def nose_rotation(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
                   intrinsics: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Head rotations (N, 3, 3) from the nose alone, in closed form, and which frames
     had one (N,): a weighted affine fit of image-plane nose points to the shape's
     (scaled orthography), its rows made orthonormal. Needs no starting rotation, so
     nothing outside the nose reaches it."""
-    model = shape[NOSE]
     w = visible[:, NOSE].astype(float)
     ok = w.sum(axis=1) >= 5
-    xn = normalised(pixels[:, NOSE], intrinsics)                          # (N, 9, 2)
-    design = np.concatenate([model, np.ones((len(NOSE), 1))], axis=1)     # (9, 4)
-    normal = np.einsum("np,pi,pj->nij", w, design, design) + 1e-12 * np.eye(4)
-    rhs = np.einsum("np,pi,npk->nik", w, design, xn)                      # (N, 4, 2)
-    affine = np.linalg.solve(normal, rhs)[:, :3].transpose(0, 2, 1)       # (N, 2, 3)
+    xn = (pixels[:, NOSE] - intrinsics[:, None, 2:]) / intrinsics[:, None, :2]  # (N, 9, 2)
+    design = _nose_design(shape)                                            # (9, 4)
+    weighted = design.T * w[:, None, :]                                     # (N, 4, 9)
+    normal = weighted @ design + _TINY4
+    affine = solve(normal, weighted @ xn)[:, :3].transpose(0, 2, 1)  # (N, 2, 3)
     u, _, vt = np.linalg.svd(affine, full_matrices=False)
-    rows = u @ vt                                                         # (N, 2, 3)
-    rotation = np.concatenate([rows, np.cross(rows[:, 0], rows[:, 1])[:, None]], axis=1)
-    rotation[~ok] = np.eye(3)
+    rows = u @ vt                                                           # (N, 2, 3)
+    a, b = rows[:, 0], rows[:, 1]
+    third = a[:, _NEXT] * b[:, _LAST] - a[:, _LAST] * b[:, _NEXT]            # a × b
+    rotation = np.concatenate([rows, third[:, None]], axis=1)
+    if not ok.all():
+        rotation[~ok] = np.eye(3)
     return rotation, ok
 
 
-def nose_pose(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
+FREE_POINTS = np.concatenate([NOSE, CONTOUR])
+"""What the free pose is solved on: the nose and the jaw line above the mouth, which no
+maskable region (eyes, mouth) holds. On the full head pose (the eye corners too)
+masking an eye moved the mouth's expression fit; on these the fit measured as well or
+better (synthetic videos of the head-pose package's mean face: the fitted channels'
+correlation with the truth 0.937 against 0.927). The nose alone (its closed-form pose)
+was too rough there: 0.84."""
+FREE_POSE_ITERATIONS = 1
+"""Gauss–Newton steps of the free pose from the nose's: a second measured no better."""
+
+
+def free_pose(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
               intrinsics: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`nose_rotation` and the translation (N, 3) of the nose at it."""
+    """Head rotations (N, 3, 3) and translations (N, 3) of frames (N, 70, 2) against
+    ``shape`` on :data:`FREE_POINTS`, from :func:`nose_rotation`, and which frames had a
+    nose (N,): a pose that masking an eye or the mouth cannot move, for what must leave
+    the other regions bit-identical (the identity shift, the expression fit)."""
     rotation, ok = nose_rotation(shape, pixels, visible, intrinsics)
-    t = solve_translation(shape[NOSE], pixels[:, NOSE], visible[:, NOSE].astype(float),
-                          rotation, intrinsics)
+    rotation, t = solve_pose(shape, pixels, visible, rotation, intrinsics,
+                             FREE_POSE_ITERATIONS, points=FREE_POINTS)
     return rotation, t, ok
 
 
-def identity_shift(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
-                   intrinsics: np.ndarray) -> np.ndarray:
+@dataclass(frozen=True)
+class PoseProblem:
+    """Frames (their rows) whose head pose is solved on ``points`` from ``start``."""
+
+    rows: np.ndarray  # (M,)
+    start: np.ndarray  # (M, 3, 3)
+    points: np.ndarray
+    iterations: int
+
+
+def solve_poses(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
+                intrinsics: np.ndarray, problems: list[PoseProblem], width: int
+                ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`solve_pose` of several problems on the same frames (N, 70, 2), side by
+    side: stacked into one set of arrays, each padded with unseen points to ``width``
+    (fixed by the caller, so a frame's bits never depend on which problems its batch
+    holds). At one frame nearly all of a Gauss–Newton step is the fixed cost of its
+    array operations, so two problems cost about what one does."""
+    m = sum(len(p.rows) for p in problems)
+    model, px = np.zeros((m, width, 3)), np.zeros((m, width, 2))
+    vis, start, intr = np.zeros((m, width), dtype=bool), np.empty((m, 3, 3)), np.empty((m, 4))
+    spans: list[slice] = [slice(0)] * len(problems)
+    at = 0
+    # stacked longest first: the problems still stepping are then the first rows
+    for k in sorted(range(len(problems)), key=lambda k: -problems[k].iterations):
+        p = problems[k]
+        n, span = len(p.points), slice(at, at + len(p.rows))
+        model[span, :n] = shape[p.points]
+        px[span, :n] = pixels[p.rows[:, None], p.points]
+        vis[span, :n] = visible[p.rows[:, None], p.points]
+        start[span], intr[span] = p.start, intrinsics[p.rows]
+        spans[k], at = span, span.stop
+    r, t = start, solve_translation(model, px, vis, start, intr)
+    for step in range(max((p.iterations for p in problems), default=0)):
+        e = max(span.stop for p, span in zip(problems, spans, strict=True)
+                if p.iterations > step)
+        r[:e], t[:e] = refine_pose(model[:e], px[:e], vis[:e], r[:e], t[:e], intr[:e],
+                                   iterations=1)
+    return [(r[span], t[span]) for span in spans]
+
+
+def identity_shift(shape: np.ndarray, rotation: np.ndarray, translation: np.ndarray,
+                   ok: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
     """Pixels (N, 70, 2) by which this person's face sits off the mean face's under each
-    frame's pose (:func:`nose_pose`): subtracted from the landmarks, the networks read
-    the mean face they were trained on, with this frame's expression."""
+    frame's :func:`free_pose` (zero where ``ok`` is not): subtracted from the landmarks,
+    the networks read the mean face they were trained on, with this frame's expression."""
     if shape is mean_face():
-        return np.zeros((len(pixels), N_FACE, 2))
-    rotation, t, ok = nose_pose(shape, pixels, visible, intrinsics)
-    shift = project(shape, rotation, t, intrinsics) - project(mean_face(), rotation, t,
-                                                               intrinsics)
+        return np.zeros((len(rotation), N_FACE, 2))
+    both = project(np.concatenate([shape, mean_face()]), rotation, translation, intrinsics)
+    shift = both[:, :N_FACE] - both[:, N_FACE:]
     shift[~ok] = 0.0
     return shift
 
@@ -379,6 +445,7 @@ class PersonPose:
     identity: np.ndarray  # (N, K) identity coefficients of that shape
     keyframes: np.ndarray  # (N,) the keyframes it rests on
     rigid: np.ndarray = field(default_factory=lambda: POSE_POINTS)  # translation solved on these
+    free: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # free_pose of every frame
 
     @classmethod
     def networks_only(cls, points: np.ndarray, rotation: np.ndarray | None,
@@ -400,8 +467,8 @@ AHEAD_BLOCKS = 8
 
 def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
           rotation: np.ndarray | None, ran: np.ndarray | None, threshold: float,
-          video: bool, ready: Callable[[slice, np.ndarray], object] | None = None
-          ) -> PersonPose:
+          video: bool, ready: Callable[[slice, np.ndarray], object] | None = None,
+          free: bool = False) -> PersonPose:
     """Head poses against the person's face, block by block, and the landmarks with that
     face's difference from the mean face removed; ``person`` learns from the frames.
 
@@ -414,9 +481,11 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
     While the shape is the mean face, the head is solved on :data:`MEAN_FACE_POINTS`.
     ``ready(frames, points)``, when given, gets each stretch's landmarks as soon as they
     are final, so the capture can run the eye and mouth networks on them while the
-    next stretch is solved."""
+    next stretch is solved. On video, each frame's free pose (:func:`free_pose`'s, solved
+    beside the head pose by :func:`solve_poses`) gives the identity shift, and with
+    ``free`` it is kept in the result (the expression fit's)."""
     n = len(pts)
-    camera_rotation = np.repeat(np.eye(3)[None], n, axis=0)
+    camera_rotation = _EYE3[None].repeat(n, axis=0)
     if rotation is not None:
         camera_rotation[ran] = rotation
     ran = np.zeros(n, dtype=bool) if ran is None else ran
@@ -427,6 +496,8 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
     segments: list[tuple[slice, np.ndarray]] = []
     identity = np.empty((n, len(person.identity)))
     keyframes = np.empty(n, dtype=int)
+    free_rotation, free_translation = np.empty((n, 3, 3)), np.empty((n, 3))
+    free_ok = np.zeros(n, dtype=bool)
     first = 0
     while first < n:
         # a stretch of blocks solved against the current shape; should a block's end
@@ -434,10 +505,20 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
         shape, ident, rests = person.shape, person.identity, person.rests_on
         stop = min(n, first + AHEAD_BLOCKS * BLOCK) if video else n
         rows = np.flatnonzero(usable[first:stop]) + first
-        if len(rows) and video:
-            camera_rotation[rows] = solve_pose(
-                shape, pts[rows, :, :2], visible[rows], seed[rows], intr[rows],
-                points=POSE_POINTS if rests else MEAN_FACE_POINTS)[0]
+        span = slice(first, stop)
+        if video:  # the head pose and, where wanted, the free pose, side by side
+            on = POSE_POINTS if rests else MEAN_FACE_POINTS
+            problems = [PoseProblem(rows, seed[rows], on, POSE_ITERATIONS)]
+            if free or shape is not mean_face():
+                start, free_ok[span] = nose_rotation(shape, pts[span, :, :2], visible[span],
+                                                     intr[span])
+                problems.append(PoseProblem(np.arange(first, stop), start, FREE_POINTS,
+                                            FREE_POSE_ITERATIONS))
+            solved = solve_poses(shape, pts[..., :2], visible, intr, problems,
+                                 max(len(on), len(FREE_POINTS)))
+            camera_rotation[rows] = solved[0][0]
+            if len(solved) > 1:
+                free_rotation[span], free_translation[span] = solved[1]
         end = stop
         if video:
             end = first
@@ -447,10 +528,13 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
                             usable[seg])
                 end = seg.stop
         seg = slice(first, end)
-        out[seg, :, :2] -= identity_shift(shape, pts[seg, :, :2], visible[seg], intr[seg])
+        if video and shape is not mean_face():  # (a still never learns a face)
+            out[seg, :, :2] -= identity_shift(shape, free_rotation[seg], free_translation[seg],
+                                              free_ok[seg], intr[seg])
         if ready is not None:
             ready(seg, out[seg])
         segments.append((seg, shape))
         identity[seg], keyframes[seg] = ident, rests
         first = end
-    return PersonPose(camera_rotation, out, segments, identity, keyframes)
+    return PersonPose(camera_rotation, out, segments, identity, keyframes,
+                      free=(free_rotation, free_translation, free_ok) if free and video else None)

@@ -1,0 +1,43 @@
+"""Stacks of small dense linear systems (a Gauss–Newton step per frame), solved at the
+cost of LAPACK alone.
+
+``np.linalg.solve`` spends about 5 µs a call on checks and on an error-state context
+before it reaches its LAPACK gufunc; a 6×6 system takes about 1 µs. At one frame a
+face costs five such solves (the nose's pose, three Gauss–Newton steps of the head, the
+expression fit), so :func:`solve` calls that gufunc directly: the same routine, so the
+same bits. It is numpy's private module, so where a numpy lacks it the public function
+stands in (the same bits again). Only for systems that cannot be singular (damped
+normal equations): a singular one gives NaN instead of raising ``LinAlgError``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+__all__ = ["solve"]
+
+
+def _gufunc() -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    try:
+        from numpy.linalg import _umath_linalg
+    except ImportError:  # pragma: no cover - every numpy this project supports has it
+        return np.linalg.solve
+    gufunc = getattr(_umath_linalg, "solve", None)
+    if gufunc is None:  # pragma: no cover
+        return np.linalg.solve
+
+    def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return gufunc(a, b, signature="dd->d")
+
+    return solve
+
+
+_SOLVE = _gufunc()
+
+
+def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x (..., M, K) with a·x = b for float stacks ``a`` (..., M, M), ``b`` (..., M, K):
+    ``np.linalg.solve``'s answer, bit for bit, for non-singular ``a``."""
+    return _SOLVE(a, b)

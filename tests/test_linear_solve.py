@@ -1,0 +1,22 @@
+"""linear_solve: numpy's LAPACK solve without its wrapper, checked against numpy itself."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mocapnet_total.linear_solve import solve
+
+
+def test_stacked_solves_give_numpys_bits_whatever_the_stack() -> None:
+    """linear_solve.solve skips np.linalg.solve's wrapper, not its arithmetic: the same
+    bits on damped normal equations of every size the face stage solves, one frame or
+    many, and each frame's answer alone is its answer in the stack."""
+    rng = np.random.default_rng(11)
+    for m, k in ((4, 2), (6, 1), (16, 1)):
+        j = rng.normal(size=(50, 3 * m, m))
+        a = j.transpose(0, 2, 1) @ j + 1e-6 * np.eye(m)
+        b = rng.normal(size=(50, m, k))
+        x = solve(a, b)
+        np.testing.assert_array_equal(x, np.linalg.solve(a, b))
+        np.testing.assert_array_equal(solve(a[7:8], b[7:8])[0], x[7])
+        np.testing.assert_allclose(np.einsum("nij,njk->nik", a, x), b, atol=1e-9)
