@@ -88,6 +88,32 @@ def test_the_baseline_keeps_a_corrections_motion_and_drops_its_level() -> None:
     np.testing.assert_array_equal(other, Baseline()("reye", correction[:5]))
 
 
+def test_after_a_face_free_gap_the_next_face_starts_a_new_baseline() -> None:
+    """One person, 100 frames without a face (the capture forgets after 90), another
+    person: the running mean of the fit's correction starts again with the newcomer, so
+    their first frame keeps exactly the networks' values (what a fresh mean gives), and
+    any batch split agrees."""
+    from mocapnet_total.face.sampling import synthetic_video
+
+    a = synthetic_video(np.random.default_rng(1), 150, noise=0.01).points
+    b = synthetic_video(np.random.default_rng(2), 60, noise=0.01).points
+    gap = np.zeros((100, 70, 3))
+    pts = np.concatenate([a, gap, b])
+    times = np.arange(len(pts)) / 30.0
+    first = len(a) + len(gap)
+    fit = FaceCapture().process_batch(pts, (1280, 720), VIDEO_CAMERA, times)
+    nets = FaceCapture(expression_fit=False).process_batch(pts, (1280, 720), VIDEO_CAMERA,
+                                                           times)
+    cols = [fit.channel_names.index(c) for r in FIT_REGIONS for c in r.channels]
+    assert all((fit.regions[r][first] == "ok") for r in ("reye", "leye", "mouth"))
+    np.testing.assert_array_equal(fit.values[first, cols], nets.values[first, cols])
+    assert np.abs(fit.values[first + 1:, cols] - nets.values[first + 1:, cols]).max() > 0.1
+    split = FaceCapture()
+    parts = [split.process_batch(pts[i:j], (1280, 720), VIDEO_CAMERA, times[i:j])
+             for i, j in ((0, 200), (200, first + 1), (first + 1, len(pts)))]
+    np.testing.assert_array_equal(np.concatenate([p.values for p in parts]), fit.values)
+
+
 @pytest.mark.parametrize("clip", ["single_face", "face_noface", "WolfgangLanger_Pexels"])
 def test_the_lips_move_with_face_landmarkers_on_every_shipped_clip(clip: str) -> None:
     """Real MediaPipe landmarks of the shipped clips against Face Landmarker's own

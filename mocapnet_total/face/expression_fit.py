@@ -103,6 +103,7 @@ class Baseline:
 
     def reset(self) -> None:
         self._mean: dict[str, list[float]] = {}
+        self._gaps = 0  # the person's face-free gaps it has seen (PersonEstimate.gaps)
 
     def __call__(self, region: str, correction: np.ndarray) -> np.ndarray:
         """``correction`` (F, K) of one region's frames in order, less the running mean."""
@@ -110,14 +111,20 @@ class Baseline:
                            np.ones((len(correction), 1), dtype=bool), correction)
 
     def remove(self, regions: tuple[str, ...], blocks: tuple[slice, ...], took: np.ndarray,
-               correction: np.ndarray) -> np.ndarray:
+               correction: np.ndarray, gaps: np.ndarray | None = None) -> np.ndarray:
         """``correction`` (F, K) of frames in order, each region's columns ``blocks``
-        less its running mean where it ran (``took`` (F, R)); elsewhere as it was."""
+        less its running mean where it ran (``took`` (F, R)); elsewhere as it was.
+        ``gaps`` (F,): the person's face-free gaps at each frame; after a new one, whoever
+        comes may be someone else, so the means start again."""
         rows, flags = correction.tolist(), took.tolist()
         means = [self._mean.get(r) for r in regions]
         spans = [(b.start, b.stop) for b in blocks]
         rate = self.rate
-        for row, flag in zip(rows, flags, strict=True):
+        seen = [self._gaps] * len(rows) if gaps is None else gaps.tolist()
+        for row, flag, gap in zip(rows, flags, seen, strict=True):
+            if gap != self._gaps:
+                means, self._gaps = [None] * len(regions), gap
+                self._mean.clear()
             for j, (a, b) in enumerate(spans):
                 if flag[j]:
                     part, mean = row[a:b], means[j]
@@ -325,7 +332,7 @@ def fit_video_frames(rig: Rig, points: np.ndarray, values: np.ndarray,
                                                            intrinsics, mapper)
     return fit_expression(rig, values, pose.identity, rotation, translation, points[..., :2],
                           points[..., 2] >= threshold, intrinsics,
-                          {r: m & nose for r, m in ran.items()}, baseline, mapper)
+                          {r: m & nose for r, m in ran.items()}, baseline, mapper, pose.gaps)
 
 
 def _free_poses(points: np.ndarray, pose: PersonPose, threshold: float,
@@ -357,13 +364,15 @@ def fit_expression(rig: Rig, values: np.ndarray, identity: np.ndarray,
                    rotation: np.ndarray, translation: np.ndarray, pixels: np.ndarray,
                    visible: np.ndarray, intrinsics: np.ndarray,
                    ran: Mapping[str, np.ndarray], baseline: Baseline | None = None,
-                   mapper: Callable[..., Iterable[Any]] = map) -> np.ndarray:
+                   mapper: Callable[..., Iterable[Any]] = map,
+                   gaps: np.ndarray | None = None) -> np.ndarray:
     """Channel values (N, C, the rig's order) after one step on frames (N, 70, 2) seen
     by cameras (N, 4), the head at ``rotation`` (N, 3, 3), ``translation`` (N, 3), the
     face of ``identity`` (N, K); each :class:`FitRegion` on its frames in ``ran``.
-    ``baseline`` (video): the correction less its running mean. ``mapper``: how the
-    pieces of :data:`PIECE` frames are stepped (a thread pool's ``map``: side by side,
-    the same bits)."""
+    ``baseline`` (video): the correction less its running mean, started again after
+    each new face-free gap (``gaps`` (N,): the person's, :class:`~mocapnet_total.face.
+    person.PersonEstimate`). ``mapper``: how the pieces of :data:`PIECE` frames are
+    stepped (a thread pool's ``map``: side by side, the same bits)."""
     f = _fitted(rig)
     took = np.stack([ran[name] for name in f.names], axis=1)           # (N, R)
     out = np.array(values, dtype=np.float64)
@@ -379,8 +388,9 @@ def fit_expression(rig: Rig, values: np.ndarray, identity: np.ndarray,
     moved = steps[0] if len(steps) == 1 else np.concatenate(steps)
     took = took[rows]
     if baseline is not None:
-        moved = np.minimum(np.maximum(now + baseline.remove(f.names, f.blocks, took,
-                                                            moved - now), f.lo), f.hi)
+        correction = baseline.remove(f.names, f.blocks, took, moved - now,
+                                     None if gaps is None else gaps[rows])
+        moved = np.minimum(np.maximum(now + correction, f.lo), f.hi)
     if every:
         out[:, f.columns] = moved
     else:

@@ -372,6 +372,7 @@ class PersonEstimate:
     rests_on: int = 0  # keyframes the shape was solved from (0: the mean face)
     frames: int = 0  # frames since reset: the block clock
     faceless: int = 0  # consecutive frames without a usable face
+    gaps: int = 0  # face-free stretches of FORGET_AFTER frames since reset: a new person?
 
     @classmethod
     def new(cls) -> PersonEstimate:
@@ -384,12 +385,17 @@ class PersonEstimate:
         return len(self.keys["pixels"])
 
     def take(self, pixels: np.ndarray, visible: np.ndarray, intrinsics: np.ndarray,
-             rotation: np.ndarray, usable: np.ndarray) -> None:
-        """Frames (in order, never crossing a block boundary) with their poses."""
+             rotation: np.ndarray, usable: np.ndarray) -> np.ndarray:
+        """Frames (in order, never crossing a block boundary) with their poses; each
+        frame's :attr:`gaps` (what may come after one is another person)."""
+        gaps = np.empty(len(pixels), dtype=int)
         for i in range(len(pixels)):
             self.faceless = 0 if usable[i] else self.faceless + 1
-            if self.faceless >= FORGET_AFTER and self.keyframes:
-                self._forget()
+            if self.faceless == FORGET_AFTER:
+                self.gaps += 1
+                if self.keyframes:
+                    self._forget()
+            gaps[i] = self.gaps
         self.pending.append((pixels, visible, intrinsics, rotation, usable,
                              np.arange(len(pixels)) + self.frames))
         self.frames += len(pixels)
@@ -397,6 +403,7 @@ class PersonEstimate:
             block = [np.concatenate(parts) for parts in zip(*self.pending, strict=True)]
             self.pending = []
             self._offer(*block)
+        return gaps
 
     def _forget(self) -> None:
         """Back to the mean face, keyframes and all; the block clock runs on."""
@@ -446,6 +453,7 @@ class PersonPose:
     keyframes: np.ndarray  # (N,) the keyframes it rests on
     rigid: np.ndarray = field(default_factory=lambda: POSE_POINTS)  # translation solved on these
     free: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # free_pose of every frame
+    gaps: np.ndarray | None = None  # (N,) PersonEstimate.gaps at each frame (video)
 
     @classmethod
     def networks_only(cls, points: np.ndarray, rotation: np.ndarray | None,
@@ -496,6 +504,7 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
     segments: list[tuple[slice, np.ndarray]] = []
     identity = np.empty((n, len(person.identity)))
     keyframes = np.empty(n, dtype=int)
+    gaps = np.full(n, person.gaps)
     free_rotation, free_translation = np.empty((n, 3, 3)), np.empty((n, 3))
     free_ok = np.zeros(n, dtype=bool)
     first = 0
@@ -524,8 +533,8 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
             end = first
             while end < stop and person.shape is shape:  # block by block
                 seg = slice(end, min(stop, end + BLOCK - person.frames % BLOCK))
-                person.take(pts[seg, :, :2], visible[seg], intr[seg], camera_rotation[seg],
-                            usable[seg])
+                gaps[seg] = person.take(pts[seg, :, :2], visible[seg], intr[seg],
+                                        camera_rotation[seg], usable[seg])
                 end = seg.stop
         seg = slice(first, end)
         if video and shape is not mean_face():  # (a still never learns a face)
@@ -537,4 +546,5 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
         identity[seg], keyframes[seg] = ident, rests
         first = end
     return PersonPose(camera_rotation, out, segments, identity, keyframes,
-                      free=(free_rotation, free_translation, free_ok) if free and video else None)
+                      free=(free_rotation, free_translation, free_ok) if free and video else None,
+                      gaps=gaps)
