@@ -10,6 +10,7 @@ the head frame's origin where the camera sees it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import lru_cache
 
 import numpy as np
@@ -136,7 +137,8 @@ _ROWS[1, 2] = _ROWS[2, 6] = _ROWS[1, 12] = _ROWS[3, 17] = -1.0
 
 def refine_pose(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
                 rotation: np.ndarray, translation: np.ndarray, intrinsics: np.ndarray,
-                iterations: int = 3, damping: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+                iterations: int = 3, damping: float = 1e-3,
+                stepping: Sequence[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A few Gauss-Newton steps of the rigid reprojection error, from a starting pose.
 
     ``model`` (P, 3), or one per frame (N, P, 3), head-frame points in metres,
@@ -148,8 +150,11 @@ def refine_pose(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
     c = (−Y', X', 0, 0, 0, −1): all of them one exact product of R p (``_ROWS``), so a
     step is a few dozen array operations whatever N is (a single frame is called often:
     live capture). Frames with fewer than four visible points keep their start.
+    ``stepping``: how many of the first frames each step moves (problems stacked by how
+    many steps they take, :func:`~mocapnet_total.face.person.solve_poses`); all by
+    default.
     """
-    r, t = rotation, translation
+    r, t = rotation.copy(), translation.copy()
     n, p = pixels.shape[:2]
     focal = intrinsics[:, None, :2]                                   # (N, 1, 2)
     offset = pixels - intrinsics[:, None, 2:]                         # (N, P, 2)
@@ -157,22 +162,23 @@ def refine_pose(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
     w = np.repeat(weight, 2, axis=1)[..., None]                      # (N, 2P, 1)
     still = (weight > 0).sum(axis=1) < 4
     eye6 = _DAMPED if damping == 1e-3 else np.eye(6) * damping
-    for _ in range(iterations):
-        rp = rotate_points(r, model) if model.ndim == 2 else model @ r.transpose(0, 2, 1)
-        x = rp + t[:, None]
-        iz = 1.0 / np.maximum(x[..., 2:], 1e-6)                        # (N, P, 1)
-        xy = x[..., :2] * iz                                          # (N, P, 2)
-        parts = rp @ _ROWS[:3] + _ROWS[3]                             # (N, P, 18)
-        rows = parts[..., :12].reshape(n, p, 2, 6) + xy[..., None] * parts[..., None, 12:]
-        jac = (rows * (focal * iz)[..., None]).reshape(n, 2 * p, 6)
-        res = (focal * xy - offset).reshape(n, 2 * p, 1)
-        jtw = (jac * w).transpose(0, 2, 1)
+    for e in [n] * iterations if stepping is None else stepping:
+        m = model if model.ndim == 2 else model[:e]
+        rp = rotate_points(r[:e], m) if m.ndim == 2 else m @ r[:e].transpose(0, 2, 1)
+        x = rp + t[:e, None]
+        iz = 1.0 / np.maximum(x[..., 2:], 1e-6)                        # (e, P, 1)
+        xy = x[..., :2] * iz                                          # (e, P, 2)
+        parts = rp @ _ROWS[:3] + _ROWS[3]                             # (e, P, 18)
+        rows = parts[..., :12].reshape(e, p, 2, 6) + xy[..., None] * parts[..., None, 12:]
+        jac = (rows * (focal[:e] * iz)[..., None]).reshape(e, 2 * p, 6)
+        res = (focal[:e] * xy - offset[:e]).reshape(e, 2 * p, 1)
+        jtw = (jac * w[:e]).transpose(0, 2, 1)
         step = -solve(jtw @ jac + eye6, jtw @ res)[..., 0]
-        if still.any():
-            step[still] = 0.0
-        r = _exp_so3(step[:, :3]) @ r
-        t = t + step[:, 3:]
-    return r.copy() if r is rotation else r, t.copy() if t is translation else t
+        if still[:e].any():
+            step[still[:e]] = 0.0
+        r[:e] = _exp_so3(step[:, :3]) @ r[:e]
+        t[:e] += step[:, 3:]
+    return r, t
 
 
 _SKEW = np.array([[0, 0, 0, 0, 0, -1, 0, 1, 0],

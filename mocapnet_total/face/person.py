@@ -313,12 +313,11 @@ def solve_poses(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
         vis[span, :n] = visible[p.rows[:, None], p.points]
         start[span], intr[span] = p.start, intrinsics[p.rows]
         spans[k], at = span, span.stop
-    r, t = start, solve_translation(model, px, vis, start, intr)
-    for step in range(max((p.iterations for p in problems), default=0)):
-        e = max(span.stop for p, span in zip(problems, spans, strict=True)
-                if p.iterations > step)
-        r[:e], t[:e] = refine_pose(model[:e], px[:e], vis[:e], r[:e], t[:e], intr[:e],
-                                   iterations=1)
+    stepping = [max(span.stop for p, span in zip(problems, spans, strict=True)
+                    if p.iterations > step)
+                for step in range(max((p.iterations for p in problems), default=0))]
+    r, t = refine_pose(model, px, vis, start, solve_translation(model, px, vis, start, intr),
+                       intr, stepping=stepping)
     return [(r[span], t[span]) for span in spans]
 
 
