@@ -9,17 +9,19 @@ pose and the person's face known, the rig says where each landmark goes, so one 
 Gauss–Newton step from the networks' values fits the landmarks each region's channels
 move, with the networks' values as the prior (:data:`SIGMA_DEG`).
 
-Per region (:data:`FIT_REGIONS`: each brow, the mouth's lips and jaw), on the frames
-where the region ran, against the head's pose on points no region holds (the caller's
-part: a masked region then leaves the others bit-identical); a frame's result does not
-depend on its batch. The residual is the rig's own, posed exactly (:func:`posed_points`:
+Per region (:data:`FIT_REGIONS`: each brow, the mouth's lips and jaw; one block-diagonal
+system per frame), on the frames where the region ran, at the free pose (the nose and
+jaw line, which no region holds: :func:`~mocapnet_total.face.person.free_pose`), so a
+masked region leaves the others bit-identical; a frame's result does not depend on its
+batch. The residual is the rig's own, posed exactly (:func:`posed_points`:
 the fitted landmarks only, all frames at once); the Jacobian is the rig's at rest (the
 mean face, no expression) turned by each frame's head rotation, which a single step
 tolerates. The jaw line is not fitted: on a turning head its landmarks slide along the
 face's outline instead of moving with the chin (fitted, the lower lip's agreement with
 Face Landmarker fell on the turning clip). On video (:class:`Baseline`) the correction
 less its running mean is kept: the person's mouth and brows are not learnt, so a
-constant part of it is their shape, not expression.
+constant part of it is their shape, not expression (the mean starts again after a
+face-free gap, as the person's face does).
 """
 
 from __future__ import annotations
@@ -423,7 +425,7 @@ def _faces(rig: Rig, identity: np.ndarray) -> tuple[np.ndarray, ...]:
 
 
 @identity_cached
-def _made(rig: Rig) -> dict[bytes, tuple[np.ndarray, np.ndarray]]:
+def _made(rig: Rig) -> dict[bytes, tuple[np.ndarray, ...]]:
     return {}
 
 
