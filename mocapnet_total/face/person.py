@@ -36,7 +36,7 @@ from mocapnet_total.camera import CAMERA_FROM_BVH
 from mocapnet_total.face.head_pose import refine_pose, solve_translation
 from mocapnet_total.face.identity import identity_basis
 from mocapnet_total.face.rig import Rig, load_rig
-from mocapnet_total.geometry import rotate_points
+from mocapnet_total.geometry import cross, rotate_points
 from mocapnet_total.landmarks import MIRROR, N_FACE
 from mocapnet_total.linear_solve import solve
 
@@ -225,7 +225,6 @@ NOSE = np.arange(27, 36)
 so masking one leaves the shift the others get bit-identical."""
 
 
-_NEXT, _LAST = [1, 2, 0], [2, 0, 1]  # a × b = a[next]·b[last] − a[last]·b[next]
 _TINY4 = 1e-12 * np.eye(4)
 _EYE3 = np.eye(3)
 
@@ -250,9 +249,7 @@ def nose_rotation(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
     affine = solve(normal, weighted @ xn)[:, :3].transpose(0, 2, 1)  # (N, 2, 3)
     u, _, vt = np.linalg.svd(affine, full_matrices=False)
     rows = u @ vt                                                           # (N, 2, 3)
-    a, b = rows[:, 0], rows[:, 1]
-    third = a[:, _NEXT] * b[:, _LAST] - a[:, _LAST] * b[:, _NEXT]            # a × b
-    rotation = np.concatenate([rows, third[:, None]], axis=1)
+    rotation = np.concatenate([rows, cross(rows[:, 0], rows[:, 1])[:, None]], axis=1)
     if not ok.all():
         rotation[~ok] = np.eye(3)
     return rotation, ok
@@ -269,18 +266,6 @@ FREE_POSE_ITERATIONS = 1
 """Gauss–Newton steps of the free pose from the nose's: a second measured no better."""
 
 
-def free_pose(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
-              intrinsics: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Head rotations (N, 3, 3) and translations (N, 3) of frames (N, 70, 2) against
-    ``shape`` on :data:`FREE_POINTS`, from :func:`nose_rotation`, and which frames had a
-    nose (N,): a pose that masking an eye or the mouth cannot move, for what must leave
-    the other regions bit-identical (the identity shift, the expression fit)."""
-    rotation, ok = nose_rotation(shape, pixels, visible, intrinsics)
-    rotation, t = solve_pose(shape, pixels, visible, rotation, intrinsics,
-                             FREE_POSE_ITERATIONS, points=FREE_POINTS)
-    return rotation, t, ok
-
-
 @dataclass(frozen=True)
 class PoseProblem:
     """Frames (their rows) whose head pose is solved on ``points`` from ``start``."""
@@ -289,6 +274,27 @@ class PoseProblem:
     start: np.ndarray  # (M, 3, 3)
     points: np.ndarray
     iterations: int
+
+
+def free_problem(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
+                 intrinsics: np.ndarray, rows: np.ndarray) -> tuple[PoseProblem, np.ndarray]:
+    """The free pose of frames ``rows`` as a :class:`PoseProblem` (from
+    :func:`nose_rotation`, on :data:`FREE_POINTS`), and which of them had a nose."""
+    start, ok = nose_rotation(shape, pixels[rows], visible[rows], intrinsics[rows])
+    return PoseProblem(rows, start, FREE_POINTS, FREE_POSE_ITERATIONS), ok
+
+
+def free_pose(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
+              intrinsics: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Head rotations (N, 3, 3) and translations (N, 3) of frames (N, 70, 2) against
+    ``shape`` on :data:`FREE_POINTS`, and which frames had a nose (N,): a pose that
+    masking an eye or the mouth cannot move, for what must leave the other regions
+    bit-identical (the identity shift, the expression fit). :func:`track` solves it
+    beside the head's pose."""
+    problem, ok = free_problem(shape, pixels, visible, intrinsics, np.arange(len(pixels)))
+    [(rotation, t)] = solve_poses(shape, pixels, visible, intrinsics, [problem],
+                                  len(FREE_POINTS))
+    return rotation, t, ok
 
 
 def solve_poses(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
@@ -518,10 +524,9 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
             on = POSE_POINTS if rests else MEAN_FACE_POINTS
             problems = [PoseProblem(rows, seed[rows], on, POSE_ITERATIONS)]
             if free or shape is not mean_face():
-                start, free_ok[span] = nose_rotation(shape, pts[span, :, :2], visible[span],
-                                                     intr[span])
-                problems.append(PoseProblem(np.arange(first, stop), start, FREE_POINTS,
-                                            FREE_POSE_ITERATIONS))
+                problem, free_ok[span] = free_problem(shape, pts[..., :2], visible, intr,
+                                                      np.arange(first, stop))
+                problems.append(problem)
             solved = solve_poses(shape, pts[..., :2], visible, intr, problems,
                                  max(len(on), len(FREE_POINTS)))
             camera_rotation[rows] = solved[0][0]
