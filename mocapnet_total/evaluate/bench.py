@@ -21,8 +21,9 @@ import sys
 import tempfile
 import time
 import tracemalloc
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Hashable, Iterator, Sequence
 from pathlib import Path
+from typing import TypeVar
 
 import cv2
 import numpy as np
@@ -50,18 +51,33 @@ DETECTOR_VIDEO = Path("real") / "video" / "single_face.mp4"
 SKIPPED = "skipped"
 
 
+K = TypeVar("K", bound=Hashable)
+
+
 def _latency(fn: Callable[[int], object], n: int, warm_up: int = 50) -> dict:
     """p50 and p99 of ``n`` calls, after ``warm_up`` untimed ones (first calls build
     caches and page in code: not what a running capture sees)."""
-    for i in range(warm_up):
-        fn(i)
-    times = np.empty(n)
-    for i in range(n):
-        t = time.perf_counter()
-        fn(i)
-        times[i] = time.perf_counter() - t
-    return {"p50_ms": float(np.median(times) * 1e3),
-            "p99_ms": float(np.percentile(times, 99) * 1e3)}
+    return _latencies({"": fn}, n, warm_up)[""]
+
+
+def _latencies(fns: dict[K, Callable[[int], object]], n: int, warm_up: int = 50,
+               block: int = 1) -> dict[K, dict]:
+    """:func:`_latency` of several functions, taking turns ``block`` calls at a time, so
+    that all see the same machine (a VM's speed drifts within minutes): their ratios are
+    what carries over. Each gets call numbers 0, 1, … (warm-up first), a video's frames
+    in order. Turns of one call suit functions that share their caches' contents (one
+    pipeline, configured two ways); blocks keep each one's own data warm (two sets of
+    network weights)."""
+    times = {k: np.empty(n) for k in fns}
+    for start in range(0, warm_up + n, block):
+        for k, fn in fns.items():
+            for i in range(start, min(start + block, warm_up + n)):
+                t = time.perf_counter()
+                fn(i)
+                if i >= warm_up:
+                    times[k][i - warm_up] = time.perf_counter() - t
+    return {k: {"p50_ms": float(np.median(x) * 1e3),
+                "p99_ms": float(np.percentile(x, 99) * 1e3)} for k, x in times.items()}
 
 
 def _throughput(fn: Callable[[], object], n: int, repeat: int = 3) -> float:
@@ -308,12 +324,14 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
     def pnp(i: int) -> None:
         cv2.solvePnP(model, px68[i], k, None, flags=cv2.SOLVEPNP_SQPNP)
 
-    out["single_frame"] = {
-        "FaceCapture.process": _latency(lambda i: single.process(pts[i % frames], SIZE), calls),
-        "FaceCapture.process, float32 networks":
-            _latency(lambda i: single32.process(pts[i % frames], SIZE), calls),
-        "cv2.solvePnP (SQPnP, 68 points)": _latency(lambda i: pnp(i % frames), calls),
-    }
+    # the precisions in turns of 25 calls (each its own weights warm), solvePnP alone
+    out["single_frame"] = _latencies({
+        "FaceCapture.process": lambda i: single.process(pts[i % frames], SIZE),
+        "FaceCapture.process, float32 networks": lambda i: single32.process(pts[i % frames],
+                                                                            SIZE),
+    }, calls, block=25)
+    out["single_frame"]["cv2.solvePnP (SQPnP, 68 points)"] = _latency(lambda i: pnp(i % frames),
+                                                                      calls)
     mesh = _mesh478(frames)
     out["single_frame"]["MediaPipe 478 → 70 points"] = _latency(
         lambda i: face478_to_face70(mesh[i % frames]), calls)
@@ -460,15 +478,9 @@ def _person_cost(frames: int, calls: int, threads: int) -> dict:
     times = np.arange(len(pts)) / 30.0
     single = {p: FaceCapture(threads=1, person=p, expression_fit=p)  # default precision
               for p in (True, False)}
-    taken: dict[bool, list[float]] = {True: [], False: []}
-    for i in range(calls + 50):
-        for p, fc in single.items():
-            t = time.perf_counter()
-            fc.process(pts[i % len(pts)], SIZE, VIDEO_CAMERA, times[i])
-            if i >= 50:
-                taken[p].append(time.perf_counter() - t)
-    lat = {p: {"p50_ms": float(np.median(x) * 1e3), "p99_ms": float(np.percentile(x, 99) * 1e3)}
-           for p, x in taken.items()}
+    lat = _latencies({p: lambda i, fc=fc: fc.process(pts[i % len(pts)], SIZE, VIDEO_CAMERA,
+                                                      i / 30.0)
+                      for p, fc in single.items()}, calls)
 
     def batch(p: bool) -> None:
         FaceCapture(threads=threads, person=p, expression_fit=p).process_batch(
