@@ -12,32 +12,19 @@ normal equations): a singular one gives NaN instead of raising ``LinAlgError``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
+try:
+    from numpy.linalg._umath_linalg import solve as _gufunc
+except ImportError:  # pragma: no cover - every numpy this project supports has it
+    _gufunc = None
+
 __all__ = ["solve"]
-
-
-def _gufunc() -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
-    try:
-        from numpy.linalg import _umath_linalg
-    except ImportError:  # pragma: no cover - every numpy this project supports has it
-        return np.linalg.solve
-    gufunc = getattr(_umath_linalg, "solve", None)
-    if gufunc is None:  # pragma: no cover
-        return np.linalg.solve
-
-    def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return gufunc(a, b, signature="dd->d")
-
-    return solve
-
-
-_SOLVE = _gufunc()
 
 
 def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """x (..., M, K) with a·x = b for float stacks ``a`` (..., M, M), ``b`` (..., M, K):
     ``np.linalg.solve``'s answer, bit for bit, for non-singular ``a``."""
-    return _SOLVE(a, b)
+    if _gufunc is None:  # pragma: no cover
+        return np.linalg.solve(a, b)
+    return _gufunc(a, b, signature="dd->d")

@@ -300,18 +300,15 @@ class _Fitted:
 def _fitted(rig: Rig) -> _Fitted:
     t = _tables(rig)
     names = [c.name for c in rig.channels]
-    points = [p for r in FIT_REGIONS for p in r.points]
     columns = [names.index(c) for r in FIT_REGIONS for c in r.channels]
-    jacobian = np.zeros((len(points), 3, len(columns)))
+    jacobian = np.zeros((len(t.points), 3, len(columns)))
     blocks, row, col = [], 0, 0
     for r in FIT_REGIONS:
         rows, cols = slice(row, row + len(r.points)), slice(col, col + len(r.channels))
         jacobian[rows, :, cols] = t.jacobian[list(r.points)][:, :, columns[cols]]
         blocks.append(cols)
         row, col = rows.stop, cols.stop
-    if points != t.points.tolist():
-        raise ValueError("the fitted points are not in posed_points' order")
-    return _Fitted(tuple(r.region for r in FIT_REGIONS), np.array(points),
+    return _Fitted(tuple(r.region for r in FIT_REGIONS), t.points,
                    np.array(columns), jacobian,
                    np.array([rig.channels[c].lo for c in columns]),
                    np.array([rig.channels[c].hi for c in columns]), tuple(blocks),
