@@ -3,7 +3,8 @@
 The rig is built from ptgaze's 68-point mean face. Here two other real 3D mean faces
 (the head-pose package's 68-point model, and MediaPipe's canonical face through the
 project's 478 → 68 map), moved rigidly onto the rig (their own size and proportions
-kept), replace its rest shape (``face.rig.rig_with_shape``), and the same forward model
+kept; each eyeball moved with its eye corners), replace its rest shape
+(``face.rig.rig_with_shape``), and the same forward model
 renders 300-frame videos of them: the head turning (yaw up to ±40°, pitch ±15°, random
 slow sinusoids), the eyes fixating and jumping, the jaw opening and closing, 1 % of
 d_outer of 2D noise. The rig's own shape is the control. Reported from frame 30 on,
@@ -21,7 +22,7 @@ FaceCapture with default settings (no flags, the video's timestamps) against the
   median over videos), and the keyframes it rests on.
 
     python benchmarks/unseen_faces.py [--videos 5] [--frames 300] [--noise 0.01]
-        [--shared ../shared] [--precision auto]
+        [--shared ../shared] [--precision auto] [--eyeball corners|eye]
 """
 
 from __future__ import annotations
@@ -164,13 +165,17 @@ def main() -> None:
                     help="also the rig refinement (FaceCapture(refine=N)), video policy")
     ap.add_argument("--models", metavar="DIR",
                     help="face models from 'mocapnet-total train' (default: the shipped ones)")
+    ap.add_argument("--eyeball", default="corners", choices=["corners", "eye"],
+                    help="what carries each face's eyeball: its eye corners (the default) or "
+                         "the mean of its eye's six points (the rule before session 11)")
     ap.add_argument("--shared", type=Path,
                     default=Path(os.environ.get("MOCAPNET_TOTAL_SHARED", REPO.parent / "shared")))
     args = ap.parse_args()
     rig = load_rig()
     print(f"{args.videos} videos × {args.frames} frames per shape at {FPS:g} fps, noise "
           f"{args.noise:.1%} of d_outer, errors from frame {SETTLE} on; FaceCapture defaults "
-          f"(precision {args.precision}, refine {args.refine})")
+          f"(precision {args.precision}, refine {args.refine}); eyeballs with the "
+          f"{'eye corners' if args.eyeball == 'corners' else 'six eye points'}")
     print("| face shape | RMS from the rig's shape (cm) | head pose (°) | head, one offset "
           "removed (°) | networks alone: head, offset removed, gaze (°) | solvePnP, mean "
           "face, rigid points: as is, offset removed (°) | gaze (°) | jaw r | jaw MAE (°) "
@@ -178,7 +183,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, points in shapes(args.shared).items():
         moved, rms = align_to_rig(points, rig)
-        r = measure(rig_with_shape(rig, moved), args.videos, args.frames, args.noise,
+        r = measure(rig_with_shape(rig, moved, args.eyeball), args.videos, args.frames, args.noise,
                     args.seed, args.precision, args.refine, args.models)
         print(f"| {name} | {rms:.2f} | {r['head']:.2f} | {r['head_offset']:.2f} | "
               f"{r['alone']:.2f}, {r['alone_offset']:.2f}, {r['alone_gaze']:.2f} | "

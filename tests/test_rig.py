@@ -178,7 +178,8 @@ def test_armature_forward_kinematics_moves_the_points_the_rig_moves() -> None:
 
 def test_another_face_shape_moves_onto_the_rig_and_renders_at_rest() -> None:
     """align_to_rig undoes a rotation and shift of a face (its size kept);
-    rig_with_shape then renders exactly that face at rest, pupils moved with the eyes."""
+    rig_with_shape then renders exactly that face at rest, pupils moved with the eye
+    corners (or, asked, the eye's six points)."""
     from scipy.spatial.transform import Rotation
 
     from mocapnet_total.face.rig import align_to_rig, rig_with_shape
@@ -192,8 +193,12 @@ def test_another_face_shape_moves_onto_the_rig_and_renders_at_rest() -> None:
     assert np.ptp(moved[:, 0]) == pytest.approx(np.ptp(other[:, 0]), rel=1e-3)  # size kept
     person = rig_with_shape(rig, moved)
     np.testing.assert_allclose(person.points[:68], moved)
-    shift = (moved[36:42] - rig.points[36:42]).mean(axis=0)
-    np.testing.assert_allclose(person.points[68], rig.points[68] + shift)
+    for eyeball, idx in (("corners", [36, 39]), ("eye", list(range(36, 42)))):
+        shift = (moved[idx] - rig.points[idx]).mean(axis=0)
+        np.testing.assert_allclose(rig_with_shape(rig, moved, eyeball).points[68],
+                                   rig.points[68] + shift)
+    with pytest.raises(ValueError, match="eyeball"):
+        rig_with_shape(rig, moved, "lids")
     cam = np.array([[1000.0, 1000.0, 640.0, 360.0]])
     rest = (np.zeros((1, len(rig.channels))), np.zeros((1, len(identity_basis().names))),
             np.eye(3)[None], np.array([[0, 0, 0.6]]), cam)

@@ -230,17 +230,28 @@ def align_to_rig(points68: np.ndarray, rig: Rig) -> tuple[np.ndarray, float]:
     return moved, float(np.sqrt(((moved - dst) ** 2).sum(axis=1).mean()))
 
 
-def rig_with_shape(rig: Rig, points68: np.ndarray) -> Rig:
+def rig_with_shape(rig: Rig, points68: np.ndarray, eyeball: str = "corners") -> Rig:
     """The rig with another person's rest face: the 68 IBUG points replaced (already in
-    the rig's frame, :func:`align_to_rig`), each eyeball and pupil moved with the mean of
-    its eye's six corners, bones, weights and channels kept. A face the rig was not
-    built from, rendered by the same forward model: the unseen identity of the tests and
-    benchmarks."""
+    the rig's frame, :func:`align_to_rig`), each eyeball and pupil moved with its eye's
+    two corners (``eyeball="corners"``), bones, weights and channels kept. A face the rig
+    was not built from, rendered by the same forward model: the unseen identity of the
+    tests and benchmarks.
+
+    Where another face's eyeball sits is not in its 68 points. The corners carry it
+    because they are tied to the bone around the eye while the lids open over a fixed
+    eyeball; so do the identity basis (``eye_opening`` moves the lids alone) and
+    ``person.ANCHORS``. ``eyeball="eye"`` moves it with the mean of the eye's six points
+    instead (the benchmarks' rule before session 11): on MediaPipe's canonical face, whose
+    upper lids sit 2.6 mm closer to the corners than the rig's, that puts the eyeball
+    1.1 mm off where the corners put it (5° of eye pitch on a 1.2 cm eyeball).
+    """
+    anchors = {"corners": ((36, 39), (42, 45)), "eye": (range(36, 42), range(42, 48))}
+    if eyeball not in anchors:
+        raise ValueError(f"eyeball must be one of {sorted(anchors)}, not {eyeball!r}")
     pts = rig.points.copy()
     positions = rig.positions.copy()
     new = np.asarray(points68, dtype=float)
-    for pupil, corners, joint in ((68, range(36, 42), rig.eye_centres[0]),
-                                  (69, range(42, 48), rig.eye_centres[1])):
+    for pupil, corners, joint in zip((68, 69), anchors[eyeball], rig.eye_centres, strict=True):
         shift = (new[list(corners)] - rig.points[list(corners)]).mean(axis=0)
         pts[pupil] += shift
         positions[joint] += shift
