@@ -173,10 +173,14 @@ def test_a_still_is_solved_against_the_mean_face_and_learns_nothing() -> None:
     v, _ = video_of(deformed_face(), frames=90)
     fc = FaceCapture(policy="neutral")
     b = fc.process_batch(v.points, SIZE, VIDEO_CAMERA)
-    assert (b.identity == 0).all() and (b.identity_keyframes == 0).all()
+    assert (b.identity_keyframes == 0).all() and fc._person.shape is mean_face()
     alone = FaceCapture(policy="neutral", person=False).process_batch(v.points, SIZE,
                                                                       VIDEO_CAMERA)
     np.testing.assert_array_equal(b.head_rotation, alone.head_rotation)
+    # each still's identity is its own (identity.one_view_identity), not carried over
+    last = FaceCapture(policy="neutral").process_batch(v.points[-1:], SIZE, VIDEO_CAMERA)
+    np.testing.assert_array_equal(last.identity[0], b.identity[-1])
+    assert np.abs(b.identity).max() > 0.1
 
 
 def test_the_learnt_shape_is_symmetric_and_keeps_the_mean_faces_gauge() -> None:

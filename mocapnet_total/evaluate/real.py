@@ -5,16 +5,18 @@ shared videos):
 
 1. Reprojection NME, the paper's Table 2/3 protocol. Each face goes through
    :class:`~mocapnet_total.face.capture.FaceCapture`; the rig is posed with its channels,
-   at its head rotation and translation, with the mean identity (coefficients 0), and
-   projected with the camera FaceCapture used; the 68 IBUG points are aligned to the
+   at its head rotation and translation, with the identity FaceCapture gives (the person
+   learnt over a video; on a still, run with the neutral policy, its own single-view
+   estimate; the mean face where neither), and projected with the camera FaceCapture
+   used; the 68 IBUG points are aligned to the
    input by similarity Procrustes and the mean point error is divided by d_outer (the
    outer eye corners' distance). Beside it, on the same faces: the *rigid baseline* (the
    rig's rest face, no expression, fitted by perspective pose plus a per-axis scale,
    least squares from an SQPnP start, as ``shared/docs/MEASUREMENTS.md`` describes) and
    the *rig fit* (:func:`~mocapnet_total.face.fit.fit_face`: pose, every channel and
    identity), the ceiling of anything that outputs rig parameters, and the rig fit with
-   the mean identity (pose and channels only), the ceiling of what FaceCapture outputs
-   under this protocol (it has no identity).
+   the mean identity (pose and channels only), the ceiling of a method that outputs no
+   identity.
 2. Head pose against MediaPipe's Face Landmarker task (its facial transformation
    matrices, stored per frame by ``scripts/extract_face_landmarker.py``), after one
    constant rotation offset per video and method (see :func:`compare_rotations`).
@@ -428,6 +430,7 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
     fl_dir = Path(face_landmarker) if face_landmarker is not None else face_landmarker_folder()
     models = None if models_dir is None else str(models_dir)
     fc = FaceCapture(models_dir=models, precision=precision)
+    fc_still = FaceCapture(models_dir=models, precision=precision, policy="neutral")
     fc_smooth = FaceCapture(models_dir=models, smoothing=smoothing or OneEuroConfig(),
                             precision=precision)
     fc_refined = (FaceCapture(models_dir=models, refine=refine, refine_for=refine_for,
@@ -441,18 +444,19 @@ def evaluate_real(paths: Sequence[str | Path] | None = None,
             name += "'"
         fl_path = fl_dir / f"{rs.name}.npz"
         fl = load_face_landmarker(fl_path) if not rs.still and fl_path.is_file() else None
-        sets[name] = evaluate_set(rs, fc, fc_smooth, camera, fl, progress, fc_refined)
+        sets[name] = evaluate_set(rs, fc_still if rs.still else fc, fc_smooth, camera, fl,
+                                  progress, fc_refined)
     report = {
         "protocol": {
-            "nme": "landmarks → method → rig (mean identity) reprojection with the method's "
+            "nme": "landmarks → method → rig reprojection (the method's identity) with its "
                    "camera → similarity Procrustes to the input → mean error of the 68 IBUG "
                    "points / d_outer (outer eye corners)",
-            "methods": {"capture": "FaceCapture channels + head pose, rig posed with "
-                                   "identity 0, default camera unless one is given",
+            "methods": {"capture": "FaceCapture channels, head pose and identity (stills: "
+                                   "policy neutral), default camera unless one is given",
                         "rigid": "the rig's rest face, perspective pose + per-axis scale, "
                                  "least squares from SQPnP",
                         "rig_fit_mean": "fit_face(identity=False): pose and all channels "
-                                        "(the ceiling for FaceCapture's outputs)",
+                                        "(the ceiling without an identity)",
                         "rig_fit": "fit_face: pose, all channels, identity (the ceiling)"},
             "head_pose": "angle between head rotations after removing one constant offset "
                          "(the chordal mean of reference^T·method over the video's frames); "

@@ -3,11 +3,11 @@
 The library entry point that body trackers and the CLI call. Per frame: occlusion per
 region (confidence < 0.4, ``landmarks.OCCLUSION_THRESHOLD``; a region with more than
 15 % of its inputs missing is not run), the eNSRM descriptors of all regions in one
-pass, one onnxruntime call per model for the
-whole batch (the left eye runs the right-eye model on the mirrored face; 8-bit weights by
-default, :mod:`mocapnet_total.face.quantize`), then the hold / neutral
-policy for regions that did not run, optional "eyes move together", the head's
-translation by least squares, gaze vectors, and BVH channels for the default armature.
+pass, one onnxruntime call per model for the whole batch (the left eye runs the
+right-eye model on the mirrored face; :mod:`mocapnet_total.face.quantize`), then the
+hold / neutral policy for regions that did not run, optional "eyes move together", the
+head's translation by least squares, gaze vectors, and BVH channels for the default
+armature.
 
 Conventions: camera frame as OpenCV (x right, y down, z forward). Head frame: origin
 midway between the eyeballs; +x from the subject's right eye towards the left, +y from
@@ -51,6 +51,7 @@ from mocapnet_total.face.head_pose import (
     solve_translation,
     viewing_rotation,
 )
+from mocapnet_total.face.identity import one_view_identity
 from mocapnet_total.face.person import PersonEstimate, PersonPose, track
 from mocapnet_total.face.rig import Rig, eye_directions, load_rig
 from mocapnet_total.face.tasks import (
@@ -176,14 +177,14 @@ class FaceCapture:
     on the rigid points, keyframes chosen for the spread of their poses, the head network's
     rotation as the start of a few Gauss–Newton steps, and the landmarks with the person's
     difference from the mean face taken out before the eye and mouth networks read them.
-    Stills (the neutral policy) keep the head network's rotation. ``person=False`` runs
-    the networks alone (the head network's rotation as it is); so does ``refine`` > 0,
-    whose fit estimates the identity itself. ``expression_fit`` (the default, video
-    only) then fits the brow and mouth channels to the landmarks they move, one
-    Gauss–Newton step from the networks' values (:mod:`~mocapnet_total.face.
-    expression_fit`); False keeps the networks' values.
-    State (held values, filter, the person) carries from call to call; ``reset()`` clears
-    it.
+    Stills (the neutral policy) keep the head network's rotation and get the identity
+    their own landmarks show (:func:`~mocapnet_total.face.identity.one_view_identity`).
+    ``person=False`` runs the networks alone (the head network's rotation as it is); so
+    does ``refine`` > 0, whose fit estimates the identity itself. ``expression_fit`` (the
+    default, video only) then fits the brow and mouth channels to the landmarks they
+    move, one Gauss–Newton step from the networks' values
+    (:mod:`~mocapnet_total.face.expression_fit`); False keeps the networks' values.
+    State (held values, filter, the person) carries from call to call; ``reset()`` clears it.
     """
 
     def __init__(self, models_dir: str | None = None, threshold: float = OCCLUSION_THRESHOLD,
@@ -378,9 +379,13 @@ class FaceCapture:
             hip_position(rotation, translation)
         gaze_local = eye_directions(self.rig, values[:, self._rig_cols]) @ CAMERA_FROM_BVH.T
         gaze = np.einsum("nij,nkj->nki", rotation, gaze_local)
+        identity = pose.identity  # 9. a still: the identity its own landmarks show
+        if self.person and self.policy == "neutral" and head_ran is not None:
+            identity = one_view_identity(self.rig, values[:, self._rig_cols], rotation,
+                                         translation, pts, intr, self.threshold, head_ran)
         return FaceBatch(self.channel_names, values, rotation, translation,
                          {"right": gaze[:, 0], "left": gaze[:, 1]}, status, descriptors,
-                         pose.identity, pose.keyframes)
+                         identity, pose.keyframes)
 
     @staticmethod
     def _head_rotation(neck1: np.ndarray, camera: np.ndarray | None,

@@ -6,6 +6,11 @@ as if they were expressions. Here every sample draws an identity: a coefficient 
 per unit of coefficient). Bone pivots follow the landmarks near them, so an eye that
 sits wider still turns about its own centre. Coefficients are drawn uniformly in
 [−1, 1] (``mocapnet-total evaluate rig`` checks that real faces fit inside that box).
+
+One face alone (a still) gets the identity that best explains its landmarks under the
+pose and expression already estimated (:func:`one_view_identity`): with those held the
+posed face is affine in the coefficients, so a few Gauss–Newton steps through the
+camera's projection solve it.
 """
 
 from __future__ import annotations
@@ -15,13 +20,14 @@ from functools import lru_cache
 
 import numpy as np
 
-from mocapnet_total.face.rig import Rig, load_rig
+from mocapnet_total.face.rig import Rig, load_rig, pose_points, to_camera
 from mocapnet_total.landmarks import (
     INNER_MOUTH,
     JAW,
     LEFT_BROW,
     LEFT_EYE,
     LEFT_PUPIL,
+    N_FACE,
     NOSE_BRIDGE,
     NOSTRILS,
     OUTER_MOUTH,
@@ -156,3 +162,82 @@ def identity_basis() -> IdentityBasis:
 def mirror_coefficients(coeffs: np.ndarray) -> np.ndarray:
     """The identity coefficients of the mirror image of a face."""
     return coeffs * identity_basis().mirror_sign
+
+
+def camera_points(rig: Rig, values: np.ndarray, identity: np.ndarray,
+                  head_rotation: np.ndarray, head_translation: np.ndarray) -> np.ndarray:
+    """Posed landmarks (N, 70, 3) in camera metres: expression channel values (N, C),
+    identity coefficients (N, K), the head frame's pose (N, 3, 3), (N, 3). The forward
+    model before projection (``sampling.render_faces`` projects it)."""
+    basis = identity_basis()
+    pts = basis.points_for(identity, rig)
+    pos = basis.joints_for(identity, rig)
+    origin = pos[:, list(rig.eye_centres)].mean(axis=1)
+    return to_camera(pose_points(rig, values, pts, pos), head_rotation, head_translation,
+                     origin)
+
+
+ONE_VIEW_PRIOR = 0.02
+"""Weight of the pull of each coefficient towards 0, against point errors in units of
+d_outer (``fit.fit_face``'s convention): what keeps a single view's identity from taking
+every residual. On the three annotated stills the NME moved 0.052/0.037/0.029 (0.02),
+0.054/0.039/0.030 (0.05), from 0.096/0.075/0.067 with the mean face (session 11)."""
+ONE_VIEW_ITERATIONS = 2
+ONE_VIEW_BOUND = 2.0
+"""The coefficients stay within ±this (``fit.fit_face``'s bounds)."""
+
+
+def one_view_identity(rig: Rig, values: np.ndarray, head_rotation: np.ndarray,
+                      head_translation: np.ndarray, points: np.ndarray, intrinsics: np.ndarray,
+                      threshold: float, frames: np.ndarray | None = None,
+                      prior: float = ONE_VIEW_PRIOR,
+                      iterations: int = ONE_VIEW_ITERATIONS) -> np.ndarray:
+    """Identity coefficients (N, K) of single views, pose and expression held.
+
+    ``values`` (N, C) the rig's channels, ``points`` (N, 70, 3) the landmarks
+    ``[x_px, y_px, confidence]`` (visible from ``threshold`` on), ``intrinsics`` (N, 4);
+    ``frames`` (N,) bool: which to solve (default all; the rest keep the mean face,
+    zeros). Every coefficient but the overall scale (which one view cannot tell from
+    distance) is solved by damped Gauss–Newton on the visible points, in units of the
+    frame's outer eye-corner distance, with ``prior`` pulling each towards 0. Each frame
+    is its own problem, so its answer does not depend on the batch. A frame without both
+    outer eye corners keeps the mean face.
+    """
+    basis = identity_basis()
+    n, k_all = len(values), len(basis.names)
+    free = np.array([k for k, name in enumerate(basis.names) if name != "scale"])
+    out = np.zeros((n, k_all))
+    pixels, visible = points[..., :2], points[..., 2] >= threshold
+    d = np.linalg.norm(pixels[:, 45] - pixels[:, 36], axis=-1)
+    use = visible[:, 36] & visible[:, 45] & (d > 0)
+    rows = np.flatnonzero(use if frames is None else use & frames)
+    if not len(rows):
+        return out
+    values, rot, trans = values[rows], head_rotation[rows], head_translation[rows]
+    m, k = len(rows), len(free)
+    # affine in the coefficients: the mean face's points and one unit of each coefficient
+    units = np.zeros((m, k + 1, k_all))
+    units[:, np.arange(k) + 1, free] = 1.0
+    posed = camera_points(rig, np.repeat(values, k + 1, axis=0), units.reshape(-1, k_all),
+                          np.repeat(rot, k + 1, axis=0), np.repeat(trans, k + 1, axis=0)
+                          ).reshape(m, k + 1, N_FACE, 3)
+    base, columns = posed[:, 0], posed[:, 1:] - posed[:, :1]  # (m, 70, 3), (m, k, 70, 3)
+    w = visible[rows][..., None] / d[rows][:, None, None]  # (m, 70, 1): 1/d_outer or 0
+    target, fx_fy = pixels[rows], intrinsics[rows][:, None, :2]
+    centre = intrinsics[rows][:, None, 2:]
+    a = np.zeros((m, k))
+    damping = prior**2 * np.eye(k)
+    for _ in range(iterations):
+        x = base + np.einsum("mk,mkpc->mpc", a, columns)
+        z = x[..., 2:]
+        r = (fx_fy * x[..., :2] / z + centre - target) * w  # (m, 70, 2)
+        # d(u, v)/d(coefficient): the projection's derivative along each column
+        dx = columns[..., :2] - x[:, None, :, :2] * columns[..., 2:] / z[:, None]
+        jac = fx_fy[:, None] * dx / z[:, None] * w[:, None]  # (m, k, 70, 2)
+        jac = jac.reshape(m, k, -1)
+        lhs = np.einsum("mki,mli->mkl", jac, jac) + damping
+        rhs = np.einsum("mki,mi->mk", jac, r.reshape(m, -1)) + prior**2 * a
+        a = np.clip(a - np.linalg.solve(lhs, rhs[..., None])[..., 0],
+                    -ONE_VIEW_BOUND, ONE_VIEW_BOUND)
+    out[rows[:, None], free] = a
+    return out

@@ -21,8 +21,8 @@ import mocapnet_total.landmarks as lm
 from mocapnet_total.camera import CAMERA_FROM_BVH, project
 from mocapnet_total.face.channels import ChannelSpec
 from mocapnet_total.face.fit import outer_eye_distance
-from mocapnet_total.face.identity import identity_basis
-from mocapnet_total.face.rig import Rig, eye_directions, load_rig, pose_points, to_camera
+from mocapnet_total.face.identity import camera_points, identity_basis
+from mocapnet_total.face.rig import Rig, eye_directions, load_rig
 from mocapnet_total.landmarks import N_FACE
 
 REGION_POINTS = {
@@ -89,12 +89,7 @@ def render_faces(rig: Rig, values: np.ndarray, identity: np.ndarray,
     ``head_rotation`` (N, 3, 3) / ``head_translation`` (N, 3) the head frame in the camera,
     ``camera`` (N, 4) intrinsics.
     """
-    basis = identity_basis()
-    pts = basis.points_for(identity, rig)
-    pos = basis.joints_for(identity, rig)
-    origin = pos[:, list(rig.eye_centres)].mean(axis=1)
-    local = pose_points(rig, values, pts, pos)
-    cam = to_camera(local, head_rotation, head_translation, origin)
+    cam = camera_points(rig, values, identity, head_rotation, head_translation)
     gaze_local = eye_directions(rig, values) @ CAMERA_FROM_BVH.T
     gaze = np.einsum("nij,nkj->nki", head_rotation, gaze_local)
     return project(cam, camera), gaze
