@@ -62,7 +62,7 @@ def test_one_view_recovers_a_drawn_identity_from_its_landmarks() -> None:
     assert r > 0.9, r
 
 
-def test_a_still_gets_its_own_identity_without_touching_its_channels() -> None:
+def test_a_still_gets_its_own_identity_alone_or_in_a_batch() -> None:
     """FaceCapture on stills (the neutral policy): each face's identity is its own (the
     same bits alone or in a batch, as its channels) and reprojects the landmarks better
     than the mean face does; on video the learnt person stands instead."""

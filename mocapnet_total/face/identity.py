@@ -180,8 +180,8 @@ def camera_points(rig: Rig, values: np.ndarray, identity: np.ndarray,
 ONE_VIEW_PRIOR = 0.02
 """Weight of the pull of each coefficient towards 0, against point errors in units of
 d_outer (``fit.fit_face``'s convention): what keeps a single view's identity from taking
-every residual. On the three annotated stills the NME moved 0.052/0.037/0.029 (0.02),
-0.054/0.039/0.030 (0.05), from 0.096/0.075/0.067 with the mean face (session 11)."""
+every residual. Not tuned on the three annotated stills, whose NME it takes from
+0.096/0.075/0.067 (the mean face) to 0.056/0.041/0.026 (session 11, docs/accuracy.md)."""
 ONE_VIEW_ITERATIONS = 2
 ONE_VIEW_BOUND = 2.0
 """The coefficients stay within ±this (``fit.fit_face``'s bounds)."""
