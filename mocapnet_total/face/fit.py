@@ -18,7 +18,7 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, project
-from mocapnet_total.face.identity import identity_basis
+from mocapnet_total.face.identity import camera_points, identity_basis
 from mocapnet_total.face.rig import Rig, eye_directions, load_rig, pose_points, to_camera
 from mocapnet_total.landmarks import LEFT_EYE_OUTER, OCCLUSION_THRESHOLD, RIGHT_EYE_OUTER
 
@@ -67,18 +67,13 @@ def render(rig: Rig, params: np.ndarray, camera: np.ndarray, free: np.ndarray,
     n = len(params)
     values = np.zeros((n, len(rig.channels)))
     values[:, free] = params[:, 6:6 + len(free)]
-    basis = identity_basis()
-    if with_identity:
-        coeffs = np.zeros((n, len(basis.names)))
-        coeffs[:, FIT_IDENTITY] = params[:, 6 + len(free):]
-        pts, pos = basis.points_for(coeffs, rig), basis.joints_for(coeffs, rig)
-        origin = pos[:, list(rig.eye_centres)].mean(axis=1)
-    else:
-        pts = pos = None
-        origin = rig.head_origin
-    local = pose_points(rig, values, pts, pos)
     rot = Rotation.from_rotvec(params[:, :3]).as_matrix()
-    cam = to_camera(local, rot, params[:, 3:6], origin)
+    if with_identity:
+        coeffs = np.zeros((n, len(identity_basis().names)))
+        coeffs[:, FIT_IDENTITY] = params[:, 6 + len(free):]
+        cam = camera_points(rig, values, coeffs, rot, params[:, 3:6])
+    else:
+        cam = to_camera(pose_points(rig, values), rot, params[:, 3:6], rig.head_origin)
     return project(cam, camera)
 
 
