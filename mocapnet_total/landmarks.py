@@ -45,6 +45,12 @@ MOUTH_RIGHT_CORNER = 48
 MOUTH_LEFT_CORNER = 54
 
 
+def outer_eye_distance(points: np.ndarray) -> np.ndarray:
+    """d_outer: distance between the outer eye corners (IBUG 37 and 46), (...,)."""
+    p = np.asarray(points)
+    return np.linalg.norm(p[..., RIGHT_EYE_OUTER, :2] - p[..., LEFT_EYE_OUTER, :2], axis=-1)
+
+
 def _names() -> tuple[str, ...]:
     n = [f"head_rchin_{i}" for i in range(8)] + ["head_chin"]
     n += [f"head_lchin_{i}" for i in range(7, -1, -1)]

@@ -18,13 +18,13 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, project
-from mocapnet_total.face.identity import camera_points, identity_basis
+from mocapnet_total.face.identity import camera_points, identity_basis, shape_coefficients
 from mocapnet_total.face.rig import Rig, eye_directions, load_rig, pose_points, to_camera
-from mocapnet_total.landmarks import LEFT_EYE_OUTER, OCCLUSION_THRESHOLD, RIGHT_EYE_OUTER
+from mocapnet_total.landmarks import OCCLUSION_THRESHOLD, outer_eye_distance
 
 CONFIDENCE_THRESHOLD = OCCLUSION_THRESHOLD  # one threshold for "seen" everywhere
 # Overall size is not fitted: under perspective it is all but the same as distance.
-FIT_IDENTITY = np.array([k for k, n in enumerate(identity_basis().names) if n != "scale"])
+FIT_IDENTITY = shape_coefficients()
 
 
 @dataclass(frozen=True)
@@ -40,12 +40,6 @@ class FitResult:
     cost: float  # mean point error in units of d_outer (before Procrustes)
     success: bool
     params: np.ndarray  # the raw parameter vector, to warm-start the next frame
-
-def outer_eye_distance(points: np.ndarray) -> np.ndarray:
-    """d_outer: distance between the outer eye corners (IBUG 37 and 46), (...,)."""
-    p = np.asarray(points)
-    return np.linalg.norm(p[..., RIGHT_EYE_OUTER, :2] - p[..., LEFT_EYE_OUTER, :2], axis=-1)
-
 
 def initial_params(rig: Rig, values: np.ndarray, head_rotation: np.ndarray,
                    head_translation: np.ndarray) -> np.ndarray:

@@ -26,6 +26,7 @@ from mocapnet_total.landmarks import (
     JAW,
     LEFT_BROW,
     LEFT_EYE,
+    LEFT_EYE_OUTER,
     LEFT_PUPIL,
     N_FACE,
     NOSE_BRIDGE,
@@ -33,7 +34,9 @@ from mocapnet_total.landmarks import (
     OUTER_MOUTH,
     RIGHT_BROW,
     RIGHT_EYE,
+    RIGHT_EYE_OUTER,
     RIGHT_PUPIL,
+    outer_eye_distance,
 )
 
 _R_EYE = [*RIGHT_EYE, RIGHT_PUPIL]
@@ -164,6 +167,13 @@ def mirror_coefficients(coeffs: np.ndarray) -> np.ndarray:
     return coeffs * identity_basis().mirror_sign
 
 
+@lru_cache(maxsize=1)
+def shape_coefficients() -> np.ndarray:
+    """Indices of every coefficient but the overall scale: what a fit to landmarks can
+    tell (one camera cannot tell a face's size from its distance)."""
+    return np.array([k for k, name in enumerate(identity_basis().names) if name != "scale"])
+
+
 def camera_points(rig: Rig, values: np.ndarray, identity: np.ndarray,
                   head_rotation: np.ndarray, head_translation: np.ndarray) -> np.ndarray:
     """Posed landmarks (N, 70, 3) in camera metres: expression channel values (N, C),
@@ -205,11 +215,11 @@ def one_view_identity(rig: Rig, values: np.ndarray, head_rotation: np.ndarray,
     """
     basis = identity_basis()
     n, k_all = len(values), len(basis.names)
-    free = np.array([k for k, name in enumerate(basis.names) if name != "scale"])
+    free = shape_coefficients()
     out = np.zeros((n, k_all))
     pixels, visible = points[..., :2], points[..., 2] >= threshold
-    d = np.linalg.norm(pixels[:, 45] - pixels[:, 36], axis=-1)
-    use = visible[:, 36] & visible[:, 45] & (d > 0)
+    d = outer_eye_distance(points)
+    use = visible[:, RIGHT_EYE_OUTER] & visible[:, LEFT_EYE_OUTER] & (d > 0)
     rows = np.flatnonzero(use if frames is None else use & frames)
     if not len(rows):
         return out
