@@ -17,7 +17,7 @@ import itertools
 import time
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import ExitStack
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -75,7 +75,8 @@ class CaptureSettings:
 
     parts: tuple[str, ...] = PARTS
     camera: tuple[float, float, float, float] | None = None  # fx, fy, cx, cy in pixels
-    policy: Literal["hold", "neutral"] = "hold"
+    # "auto": each still on its own (neutral) for images and .pts files, hold elsewhere
+    policy: Literal["auto", "hold", "neutral"] = "auto"
     eyes_together: bool = False
     smooth: bool = False
     raw_gaze: bool = False  # no One Euro filter on the gaze channels of a video
@@ -89,9 +90,23 @@ class CaptureSettings:
     def as_dict(self) -> dict[str, Any]:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
+    def for_input(self, path: str) -> CaptureSettings:
+        """These settings with the policy that ``path`` calls for where it is "auto": the
+        neutral policy for stills (an image, a folder of images, a ``.pts`` annotation),
+        so that each photo gets its own face and nothing of another photo's; hold for
+        everything that moves (videos, webcams, landmark sequences)."""
+        if self.policy != "auto":
+            return self
+        from mocapnet_total.sources.frames import kind_of
+
+        stills = kind_of(path) in ("image", "images") or path.lower().endswith(".pts")
+        return replace(self, policy="neutral" if stills else "hold")
+
     def face_capture(self) -> FaceCapture:
-        """A FaceCapture with these settings (loading its three networks)."""
-        return FaceCapture(self.models, policy=self.policy, eyes_together=self.eyes_together,
+        """A FaceCapture with these settings (loading its three networks); an "auto"
+        policy is "hold" here (:meth:`for_input` resolves it for an input)."""
+        policy = "hold" if self.policy == "auto" else self.policy
+        return FaceCapture(self.models, policy=policy, eyes_together=self.eyes_together,
                            smoothing=OneEuroConfig() if self.smooth else None,
                            gaze_filter=None if self.raw_gaze else GAZE_FILTER,
                            refine=self.refine, refine_for=self.refine_for,
@@ -105,16 +120,18 @@ def capture_file(path: str | Path, outputs: Outputs, settings: CaptureSettings |
     into ``outputs``: the library's one call for what ``mocapnet-total capture`` does.
 
     ``face_capture`` reuses loaded networks (it is reset first, so the result never
-    depends on what it captured before); ``on_frames(n)`` hears of each batch of ``n``
-    frames written. Safe to call in a worker process or a Ray task: it opens and closes
-    everything it uses.
+    depends on what it captured before) and its own policy: give it the one
+    ``settings.for_input(path)`` has, as the batch workers do. ``on_frames(n)`` hears of
+    each batch of ``n`` frames written. Safe to call in a worker process or a Ray task: it
+    opens and closes everything it uses.
     """
     from mocapnet_total.sources.open import open_source
 
-    settings = settings or CaptureSettings()
     path = str(path)
+    settings = settings or CaptureSettings()
     parts = check_parts(settings.parts, outputs)
     check_outputs(outputs, [path])
+    settings = settings.for_input(path)
     camera = Camera(*settings.camera) if settings.camera else None
     with open_source(path, settings.image_size,
                      holistic=bool({"body", "hands"} & set(parts))) as source:

@@ -156,3 +156,27 @@ def test_a_still_with_a_face_gives_one_frame(shared: Path, tmp_path: Path) -> No
     out = tmp_path / "s.bvh"
     assert main(["capture", str(img), "--parts", "face", "--bvh", str(out), "-q"]) == EXIT_OK
     assert bvh.load(out).frames.shape[0] == 1
+
+
+def test_each_photo_in_a_folder_stands_alone(shared: Path, tmp_path: Path) -> None:
+    """A folder of photos of different people is not one person's video: each photo's
+    result is what capturing it alone gives (the "auto" policy runs stills as stills)."""
+    photos = sorted((shared / "real" / "images").glob("*-ph.jpg"))[:2]
+    assert len(photos) == 2
+    (tmp_path / "both").mkdir()
+    alone = []
+    for i, photo in enumerate(photos):
+        (tmp_path / "both" / photo.name).write_bytes(photo.read_bytes())
+        (tmp_path / f"one{i}").mkdir()
+        (tmp_path / f"one{i}" / photo.name).write_bytes(photo.read_bytes())
+        assert main(["capture", str(tmp_path / f"one{i}"), "--parts", "face", "--jsonl",
+                     str(tmp_path / f"one{i}.jsonl"), "-q"]) == EXIT_OK
+        alone.append(json.loads((tmp_path / f"one{i}.jsonl").read_text().splitlines()[1]))
+    assert main(["capture", str(tmp_path / "both"), "--parts", "face", "--jsonl",
+                 str(tmp_path / "both.jsonl"), "-q"]) == EXIT_OK
+    both = [json.loads(line) for line in (tmp_path / "both.jsonl").read_text().splitlines()[1:]]
+    assert len(both) == 2
+    for a, b in zip(alone, both, strict=True):
+        for key in ("channels", "identity", "head_rotation", "gaze"):
+            assert a[key] == b[key], key
+    assert both[0]["identity"] != both[1]["identity"]  # two people, two faces

@@ -264,3 +264,36 @@ def test_the_bvh_holds_the_rows_bit_for_bit_where_a_body_moved_face_channels(
     sink.write(CaptureBatch(frames, rows, face))
     sink.close()
     np.testing.assert_array_equal(bvh.load(tmp_path / "o.bvh").frames, rows[:, cols])
+
+
+def test_the_policy_follows_the_input_stills_stand_alone(tmp_path: Path) -> None:
+    """"auto" (the CLI's default): the neutral policy for images and .pts stills, hold for
+    what moves; a policy asked for is kept."""
+    from mocapnet_total.compositor import CaptureSettings
+
+    (tmp_path / "photos").mkdir()
+    auto = CaptureSettings()
+    for path, policy in [("a.pts", "neutral"), ("a.JPG", "neutral"),
+                         (str(tmp_path / "photos"), "neutral"), ("a.mp4", "hold"),
+                         ("0", "hold"), ("a.jsonl.gz", "hold"), ("a.csv", "hold")]:
+        assert auto.for_input(path).policy == policy, path
+    assert CaptureSettings(policy="hold").for_input("a.pts").policy == "hold"
+
+
+def test_a_pts_still_gets_its_own_face_not_a_videos_first_frame(shared: Path,
+                                                                tmp_path: Path) -> None:
+    """capture of one annotated still runs it as a still: its identity is the one
+    FaceCapture's neutral policy fits to it (the hold policy would start a video at the
+    mean face, and the still's NME would be 0.075 instead of 0.041: docs/accuracy.md)."""
+    from mocapnet_total.face.capture import FaceCapture
+    from mocapnet_total.sources import read_sequence
+
+    src = shared / "real" / "stills" / "einstein.pts"
+    out = tmp_path / "o.jsonl"
+    assert main(["capture", str(src), "--parts", "face", "--jsonl", str(out), "-q"]) == EXIT_OK
+    got = np.array(json.loads(out.read_text().splitlines()[1])["identity"]["coefficients"])
+    seq = read_sequence(str(src))
+    still = FaceCapture(policy="neutral").process_batch(seq.face, seq.image_size).identity
+    video = FaceCapture(policy="hold").process_batch(seq.face, seq.image_size).identity
+    np.testing.assert_allclose(got, still[0], atol=1e-4)
+    assert np.abs(got - video[0]).max() > 0.05

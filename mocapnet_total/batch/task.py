@@ -104,9 +104,10 @@ def run_task(task: Task, on_frames: Callable[[int], None] | None = None) -> Task
                 rgb = kind_of(task.input) != "landmarks"
             except MocapnetError:
                 rgb = False
+            settings = task.settings.for_input(task.input)
             with native_stderr_off() if rgb else nullcontext():
-                summary = capture_file(task.input, outputs, task.settings,
-                                       face_capture=_face_capture(task.settings),
+                summary = capture_file(task.input, outputs, settings,
+                                       face_capture=_face_capture(settings),
                                        on_frames=on_frames)
         except Exception as e:  # one input's failure, whatever it is, is its own
             for p in partial.values():

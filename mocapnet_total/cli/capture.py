@@ -50,9 +50,12 @@ def capture_options(p: argparse.ArgumentParser, viewer: bool = True) -> None:
                    help="what the BVH carries: any of body,hands,face (default all)")
     p.add_argument("--camera", metavar="fx,fy,cx,cy",
                    help="intrinsics in pixels (default: f = larger image side, centred)")
-    p.add_argument("--policy", choices=["hold", "neutral"], default="hold",
-                   help="a face region that cannot run keeps its last value (hold) or "
-                        "goes to 0 (neutral)")
+    p.add_argument("--policy", choices=["auto", "hold", "neutral"], default="auto",
+                   help="a face region that cannot run keeps its last value and the "
+                        "person's face is learnt over the frames (hold), or each frame "
+                        "stands alone, a region that cannot run going to 0 (neutral); "
+                        "auto (default): neutral for images and .pts stills, hold for "
+                        "videos, webcams and landmark sequences")
     p.add_argument("--eyes-together", action="store_true",
                    help="fill an occluded eye from the visible one")
     p.add_argument("--smooth", action="store_true", help="One Euro filter over time")
