@@ -74,6 +74,7 @@ class CaptureSettings:
     which the batch manifest compares to know whether a finished input is still done)."""
 
     parts: tuple[str, ...] = PARTS
+    armature: Literal["mocapnet", "person"] = "mocapnet"  # the BVH's face offsets: whose
     camera: tuple[float, float, float, float] | None = None  # fx, fy, cx, cy in pixels
     # "auto": each still on its own (neutral) for images and .pts files, hold elsewhere
     policy: Literal["auto", "hold", "neutral"] = "auto"
@@ -132,6 +133,8 @@ def capture_file(path: str | Path, outputs: Outputs, settings: CaptureSettings |
     parts = check_parts(settings.parts, outputs)
     check_outputs(outputs, [path])
     settings = settings.for_input(path)
+    if settings.armature == "person":
+        outputs = replace(outputs, bvh_person=True)
     camera = Camera(*settings.camera) if settings.camera else None
     with open_source(path, settings.image_size,
                      holistic=bool({"body", "hands"} & set(parts))) as source:

@@ -168,6 +168,28 @@ def test_a_settings_change_redoes_the_work_and_force_redoes_all(tmp_path: Path) 
     assert len(again.done) == 3 and (out / "clip00.csv").read_bytes() == plain
 
 
+def test_armature_person_reaches_the_batch_bvh_as_capture_writes_it(tmp_path: Path) -> None:
+    """batch --armature person: each BVH is what capture --armature person writes for
+    that input (the person's face offsets in the header), and a later run on MocapNET's
+    armature redoes the inputs (the manifest records the choice)."""
+    from mocapnet_total.cli import EXIT_OK, main
+
+    paths = _pieces(tmp_path / "in", 2)
+    out = tmp_path / "out"
+    person = CaptureSettings(parts=("face",), armature="person")
+    assert len(run_batch([str(tmp_path / "in")], out, person, workers=1,
+                         progress=False).done) == 2
+    for p in paths:
+        alone = tmp_path / f"{p.stem}.bvh"
+        assert main(["capture", str(p), "--parts", "face", "--armature", "person", "--bvh",
+                     str(alone), "-q"]) == EXIT_OK
+        assert (out / f"{p.stem}.bvh").read_bytes() == alone.read_bytes()
+    header = (out / "clip00.bvh").read_text().split("MOTION")[0]
+    mocapnet = run_batch([str(tmp_path / "in")], out, FACE, workers=1, progress=False)
+    assert len(mocapnet.done) == 2
+    assert (out / "clip00.bvh").read_text().split("MOTION")[0] != header
+
+
 def test_a_corrupt_input_among_good_ones_is_reported_and_the_rest_complete(tmp_path: Path
                                                                           ) -> None:
     inputs = tmp_path / "in"

@@ -23,10 +23,6 @@ def add(p: argparse.ArgumentParser) -> Handler:
                                  "(.jsonl[.gz] from --landmarks, MocapNET .csv, .pts, an "
                                  "OpenPose JSON folder)")
     p.add_argument("--bvh", metavar="OUT", help="BVH on the MocapNET armature")
-    p.add_argument("--armature", choices=["mocapnet", "person"], default="mocapnet",
-                   help="the BVH's face bone offsets: MocapNET's (default), or the person's "
-                        "face as learnt over the video (from a video or landmark "
-                        "sequence; written when the capture ends)")
     p.add_argument("--csv", metavar="OUT", help="face channels per frame, CSV")
     p.add_argument("--jsonl", metavar="OUT", help="face channels, head pose, gaze, regions")
     p.add_argument("--landmarks", metavar="OUT",
@@ -46,6 +42,10 @@ def add(p: argparse.ArgumentParser) -> Handler:
 def capture_options(p: argparse.ArgumentParser, viewer: bool = True) -> None:
     """The options ``capture``, ``demo`` and ``batch`` share: what runs, and (``viewer``)
     the live Rerun viewer."""
+    p.add_argument("--armature", choices=["mocapnet", "person"], default="mocapnet",
+                   help="the BVH's face bone offsets: MocapNET's (default), or the person's "
+                        "face as learnt over the video (from a video or landmark "
+                        "sequence; written when the capture ends)")
     p.add_argument("--parts", default="body,hands,face",
                    help="what the BVH carries: any of body,hands,face (default all)")
     p.add_argument("--camera", metavar="fx,fy,cx,cy",
@@ -121,7 +121,6 @@ def run(args: argparse.Namespace) -> int:
                       landmarks=path(args.landmarks), rrd=path(args.rrd),
                       arkit_csv=path(args.arkit_csv), vmc=vmc_targets(args),
                       vmc_bundled=not args.vmc_unbundled, force=args.force,
-                      bvh_person=args.armature == "person",
                       spawn=args.spawn, connect=args.connect)
     if not outputs.paths() and not outputs.recording and not outputs.vmc:
         raise MocapnetError("nothing to write: give at least one of --bvh, --csv, --jsonl, "
@@ -164,6 +163,7 @@ def settings_from(args: argparse.Namespace) -> CaptureSettings:
     return CaptureSettings(
         parts=check_parts(p.strip() for p in args.parts.split(",") if p.strip()),
         camera=None if camera is None else (camera.fx, camera.fy, camera.cx, camera.cy),
+        armature=args.armature,
         policy=args.policy, eyes_together=args.eyes_together, smooth=args.smooth,
         raw_gaze=args.raw_gaze,
         refine=args.refine, refine_for=args.refine_for, models=args.models,
