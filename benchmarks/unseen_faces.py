@@ -46,7 +46,7 @@ from mocapnet_total.face.person import (
     to_head_frame,
 )
 from mocapnet_total.face.rig import Rig, align_to_rig, load_rig, rig_with_shape
-from mocapnet_total.face.sampling import VIDEO_CAMERA, synthetic_video
+from mocapnet_total.face.sampling import VIDEO_CAMERA, synthetic_video, turning_head
 from mocapnet_total.geometry import rotation_angle, vector_angle
 from mocapnet_total.mediapipe_map import MEDIAPIPE_TO_IBUG68
 
@@ -64,13 +64,6 @@ def shapes(shared: Path) -> dict[str, np.ndarray]:
             "head-pose mean face (unseen)": np.load(d / "headpose_model_68x3_mm.npy") / 10,
             "MediaPipe canonical face (unseen)":
                 np.load(d / "canonical_vertices_468x3_cm.npy")[list(MEDIAPIPE_TO_IBUG68)]}
-
-
-def turning_head(t: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    f_yaw, f_pitch = rng.uniform(0.05, 0.2, 2)
-    yaw = 40 * np.sin(2 * np.pi * f_yaw * t + rng.uniform(0, 2 * np.pi))
-    pitch = 15 * np.sin(2 * np.pi * f_pitch * t + rng.uniform(0, 2 * np.pi))
-    return pitch, yaw
 
 
 def talking_jaw(t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -128,7 +121,7 @@ def measure(rig: Rig, videos: int, frames: int, noise: float, seed: int,
         settled = [i for i in range(len(close)) if close[i:].all()]
         converged.append((settled[0] + 1) * BLOCK if settled else np.inf)
         shape_mm.append(errors[-1])
-        keyframes.append(int(b.identity_keyframes[-1]))
+        keyframes.append(fc._person.keyframes)  # the head's (identity_keyframes: views)
     return {"head": float(np.concatenate(head).mean()), "head_offset": float(np.mean(head_offset)),
             "pnp": float(np.concatenate(pnp).mean()), "pnp_offset": float(np.mean(pnp_offset)),
             "gaze": float(np.concatenate(gaze).mean()),

@@ -7,29 +7,27 @@ import pytest
 
 from mocapnet_total import FaceCapture
 from mocapnet_total.evaluate.real import face_landmarker_folder, load_real_set
-from mocapnet_total.face.expression_fit import (
-    FIT_REGIONS,
-    Baseline,
-    _tables,
-    fit_expression,
-    posed_points,
-)
+from mocapnet_total.face.expression_fit import FIT_POINTS, FIT_REGIONS, Baseline, fit_expression
 from mocapnet_total.face.identity import identity_basis
+from mocapnet_total.face.posing import ALL_LANDMARKS, posed_points
 from mocapnet_total.face.rig import load_rig, pose_points
 from mocapnet_total.face.sampling import VIDEO_CAMERA, render_faces
 from mocapnet_total.shipped import samples_dir
 
 
-def test_the_cut_down_forward_model_is_the_rigs() -> None:
-    """posed_points poses only the fitted landmarks, from the rotated joints alone: the
-    same points as the rig's own forward kinematics, any identity, any expression."""
+@pytest.mark.parametrize("landmarks", [FIT_POINTS, ALL_LANDMARKS], ids=["fitted", "all"])
+def test_the_cut_down_forward_model_is_the_rigs(landmarks: tuple[int, ...]) -> None:
+    """posing.posed_points poses only the landmarks asked for, from the rotated joints
+    alone: the same points as the rig's own forward kinematics, any identity, any
+    expression."""
     rig, basis = load_rig(), identity_basis()
     rng = np.random.default_rng(3)
     values = rng.normal(0, 15, (40, len(rig.channels)))
     identity = rng.normal(0, 1.5, (40, len(basis.names)))
     rest, pivots = basis.points_for(identity, rig), basis.joints_for(identity, rig)
-    expected = pose_points(rig, values, rest, pivots)[:, _tables(rig).points]
-    np.testing.assert_allclose(posed_points(rig, values, rest, pivots), expected, atol=1e-12)
+    expected = pose_points(rig, values, rest, pivots)[:, list(landmarks)]
+    np.testing.assert_allclose(posed_points(rig, values, rest, pivots, landmarks), expected,
+                               atol=1e-12)
 
 
 def test_one_step_from_wrong_values_lands_near_the_rendered_truth() -> None:

@@ -11,9 +11,9 @@ from scipy.spatial.transform import Rotation
 from mocapnet_total.camera import Camera
 from mocapnet_total.face.capture import FaceCapture, reproject
 from mocapnet_total.face.fit import procrustes_nme
-from mocapnet_total.face.identity import identity_basis, one_view_identity
+from mocapnet_total.face.identity import identity_basis, one_view_identity, shape_coefficients
 from mocapnet_total.face.rig import load_rig
-from mocapnet_total.face.sampling import VIDEO_CAMERA, render_faces
+from mocapnet_total.face.sampling import VIDEO_CAMERA, render_faces, synthetic_video, turning_head
 
 SIZE = (1280, 720)
 
@@ -65,7 +65,7 @@ def test_one_view_recovers_a_drawn_identity_from_its_landmarks() -> None:
 def test_a_still_gets_its_own_identity_alone_or_in_a_batch() -> None:
     """FaceCapture on stills (the neutral policy): each face's identity is its own (the
     same bits alone or in a batch, as its channels) and reprojects the landmarks better
-    than the mean face does; on video the learnt person stands instead."""
+    than the mean face does."""
     px = drawn_faces(6, seed=9)[-1]
     points = np.concatenate([px, np.ones((len(px), 70, 1))], axis=-1)
     fc = FaceCapture(policy="neutral")
@@ -80,6 +80,32 @@ def test_a_still_gets_its_own_identity_alone_or_in_a_batch() -> None:
            for i in range(len(px))]
     own, without = np.array(nme[:len(px)]), np.array(nme[len(px):])
     assert np.all(own < without) and np.median(own / without) < 0.7, (own, without)
-    # the video policy learns the person instead: nothing of this reaches it
-    video = FaceCapture().process_batch(points[:1], SIZE, VIDEO_CAMERA, [0.0])
-    assert np.all(video.identity == 0.0)
+
+
+def test_a_videos_identity_averages_its_views_towards_the_truth() -> None:
+    """On video (the hold policy) the identity is the mean of its views
+    (identity.ViewMean): on 300-frame videos of identities drawn in ±1 (1 % noise, the
+    head turning to ±40°, a held expression) the last frame's identity is nearer the
+    truth than the mean face and than the first view (points moved, mm RMS), and
+    reprojects the late frames better than the mean face. Every seed tried is here;
+    on seed 5 the last identity is no nearer than the mean face (5.9 against 5.8 mm)."""
+    basis, free = identity_basis(), shape_coefficients()
+
+    def error_mm(a: np.ndarray, truth: np.ndarray) -> float:
+        moved = np.tensordot((a - truth)[free], basis.points[free], axes=1)[:68]
+        return float(np.sqrt((moved ** 2).sum(-1).mean()) * 10)
+
+    cam, late = Camera(*VIDEO_CAMERA), range(200, 300)
+    errors = []
+    for seed in (3, 4, 5, 6, 7):
+        v = synthetic_video(np.random.default_rng(seed), 300, noise=0.01, head=turning_head,
+                            identity_range=1.0)
+        b = FaceCapture().process_batch(v.points, SIZE, VIDEO_CAMERA, np.arange(300) / 30.0)
+        errors.append([error_mm(np.zeros_like(v.identity), v.identity),
+                       error_mm(b.identity[0], v.identity), error_mm(b.identity[-1], v.identity)])
+        mean = replace(b, identity=np.zeros_like(b.identity))
+        own, without = (np.median([procrustes_nme(reproject(x, cam)[i], v.points[i])
+                                   for i in late]) for x in (b, mean))
+        assert own < 0.8 * without, (seed, own, without)
+    mean_face, first, last = np.mean(errors, axis=0)
+    assert last < 0.65 * mean_face and last < 0.75 * first, errors

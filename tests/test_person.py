@@ -11,8 +11,8 @@ import pytest
 from mocapnet_total.evaluate.face_landmarker import compare_rotations
 from mocapnet_total.face.capture import FaceCapture
 from mocapnet_total.face.head_pose import _exp_so3
+from mocapnet_total.face.identity import VIEW_EVERY
 from mocapnet_total.face.person import (
-    BLOCK,
     GAUGE,
     POSE_POINTS,
     free_pose,
@@ -24,20 +24,17 @@ from mocapnet_total.face.person import (
     to_head_frame,
 )
 from mocapnet_total.face.rig import Rig, align_to_rig, load_rig, rig_with_shape
-from mocapnet_total.face.sampling import VIDEO_CAMERA, SyntheticVideo, synthetic_video
+from mocapnet_total.face.sampling import (
+    VIDEO_CAMERA,
+    SyntheticVideo,
+    synthetic_video,
+    turning_head,
+)
 from mocapnet_total.geometry import rotation_angle
 from mocapnet_total.mediapipe_map import MEDIAPIPE_TO_IBUG68
 
 SIZE = (1280, 720)
 FPS = 30.0
-
-
-def turning_head(t: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Yaw to ±40°, pitch to ±15°, slow sinusoids (benchmarks/unseen_faces.py's)."""
-    f_yaw, f_pitch = rng.uniform(0.05, 0.2, 2)
-    yaw = 40 * np.sin(2 * np.pi * f_yaw * t + rng.uniform(0, 2 * np.pi))
-    pitch = 15 * np.sin(2 * np.pi * f_pitch * t + rng.uniform(0, 2 * np.pi))
-    return pitch, yaw
 
 
 def deformed_face() -> np.ndarray:
@@ -85,9 +82,10 @@ def test_a_video_of_an_unseen_face_recovers_its_shape_and_its_head_pose_improves
     before = shape_error_mm(mean_face(), truth)
     after = shape_error_mm(fc._person.shape, truth)
     assert after < 1.5 and after < 0.35 * before, (before, after)
-    assert b.identity_keyframes[-1] >= 20
-    assert (b.identity_keyframes[:BLOCK] == 0).all()
-    assert np.all(np.diff(b.identity_keyframes) >= 0)
+    assert fc._person.keyframes >= 20
+    # the identity rests on a view every VIEW_EVERY frames (the head runs on all here)
+    every = np.arange(len(b)) % VIEW_EVERY == 0
+    np.testing.assert_array_equal(b.identity_keyframes, np.cumsum(every))
     # the head pose error falls as frames arrive: the late frames, solved against the
     # learnt face, against the same frames solved against the mean face (the first
     # block's way) and against the networks alone. One constant offset is removed: where
@@ -115,8 +113,8 @@ def test_reset_forgets_the_person_and_the_same_frames_learn_it_again() -> None:
     assert np.abs(first.identity[-1]).max() > 0.1  # not the mean face
     fc.reset()
     assert fc._person.shape is mean_face() and fc._person.keyframes == 0
+    assert fc._views.total is None and fc._views.views == 0
     again = fc.process_batch(v.points, SIZE, VIDEO_CAMERA, np.arange(len(v.points)) / FPS)
-    assert (again.identity[:BLOCK] == 0).all() and (again.identity_keyframes[:BLOCK] == 0).all()
     np.testing.assert_array_equal(again.values, first.values)
     np.testing.assert_array_equal(again.identity, first.identity)
 
@@ -173,7 +171,8 @@ def test_a_still_is_solved_against_the_mean_face_and_learns_nothing() -> None:
     v, _ = video_of(deformed_face(), frames=90)
     fc = FaceCapture(policy="neutral")
     b = fc.process_batch(v.points, SIZE, VIDEO_CAMERA)
-    assert (b.identity_keyframes == 0).all() and fc._person.shape is mean_face()
+    assert fc._person.keyframes == 0 and fc._person.shape is mean_face()
+    assert (b.identity_keyframes == 1).all()  # each still rests on itself
     alone = FaceCapture(policy="neutral", person=False).process_batch(v.points, SIZE,
                                                                       VIDEO_CAMERA)
     np.testing.assert_array_equal(b.head_rotation, alone.head_rotation)
@@ -196,7 +195,7 @@ def test_the_learnt_shape_is_symmetric_and_keeps_the_mean_faces_gauge() -> None:
 def test_the_jsonl_carries_the_person_each_frame_was_solved_against(tmp_path: Path) -> None:
     """capture of a real clip whose head turns (the shipped WolfgangLanger landmarks):
     the JSONL's frames carry the identity coefficients and their keyframes, the mean
-    face (zeros, 0) until the estimate's first solve, then the learnt one."""
+    face (zeros, 0) until the first view (identity.ViewMean), then the running mean."""
     import json
 
     from mocapnet_total.cli import EXIT_OK, main
@@ -211,7 +210,7 @@ def test_the_jsonl_carries_the_person_each_frame_was_solved_against(tmp_path: Pa
     k = len(identity_basis().names)
     assert all(len(i["coefficients"]) == k for i in identity)
     keyframes = np.array([i["keyframes"] for i in identity])
-    assert keyframes[0] == 0 and keyframes[-1] >= 20 and np.all(np.diff(keyframes) >= 0)
+    assert keyframes[0] <= 1 and keyframes[-1] >= 20 and np.all(np.diff(keyframes) >= 0)
     learnt = np.array([i["coefficients"] for i in identity])[keyframes > 0]
     assert np.abs(learnt).max() > 0.05
     assert not np.any(np.array([i["coefficients"] for i in identity])[keyframes == 0])
@@ -234,7 +233,8 @@ def test_a_long_gap_without_a_face_forgets_the_person() -> None:
     fc.process_batch(empty, SIZE, VIDEO_CAMERA, times[-1] + 5 + np.arange(len(empty)) / FPS)
     assert fc._person.shape is mean_face() and fc._person.keyframes == 0
     b = fc.process_batch(v.points[:10], SIZE, VIDEO_CAMERA, times[-1] + 10 + times[:10])
-    assert (b.identity_keyframes == 0).all()
+    assert b.identity_keyframes.max() == 1  # the old views are forgotten: one new one
+    assert not b.identity[b.identity_keyframes == 0].any()
 
 
 def _similarity_error(p: np.ndarray, q: np.ndarray) -> float:
@@ -260,7 +260,7 @@ def test_armature_person_writes_the_learnt_face_into_the_bvh_header(tmp_path: Pa
 
     rig, basis = load_rig(), identity_basis()
     errors = {"mocapnet": [], "person": []}
-    for seed in (3, 4, 5, 6, 7):  # every seed tried; the learnt face lost on one (5)
+    for seed in (3, 4, 5, 6, 7):  # every seed tried (docs/accuracy.md: 0.12 cm against 0.34)
         v = synthetic_video(np.random.default_rng(seed), 300, noise=0.01, fps=FPS,
                             head=turning_head, identity_range=1.0)
         src = tmp_path / f"v{seed}.jsonl"

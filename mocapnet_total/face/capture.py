@@ -51,7 +51,7 @@ from mocapnet_total.face.head_pose import (
     solve_translation,
     viewing_rotation,
 )
-from mocapnet_total.face.identity import one_view_identity
+from mocapnet_total.face.identity import ViewMean
 from mocapnet_total.face.person import PersonEstimate, PersonPose, track
 from mocapnet_total.face.rig import Rig, eye_directions, load_rig
 from mocapnet_total.face.tasks import (
@@ -61,12 +61,7 @@ from mocapnet_total.face.tasks import (
     left_eye_channels,
     mirror_signs,
 )
-from mocapnet_total.landmarks import (
-    N_FACE,
-    OCCLUSION_THRESHOLD,
-    check_points,
-    occlude_far_points,
-)
+from mocapnet_total.landmarks import N_FACE, OCCLUSION_THRESHOLD, check_points, occlude_far_points
 from mocapnet_total.smoothing import GAZE_FILTER, OneEuro, OneEuroConfig
 
 __all__ = ["DEFAULT_TRANSLATION", "FaceBatch", "FaceCapture", "FaceResult", "Policy",
@@ -102,9 +97,9 @@ class FaceResult:
     gaze: dict[str, np.ndarray]  # "right", "left": (3,) unit vectors, camera frame
     regions: dict[str, str]
     identity: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """(K,) the person's identity coefficients this frame was solved with."""
+    """(K,) the person's identity coefficients (:class:`~mocapnet_total.face.identity.ViewMean`)."""
     identity_keyframes: int = 0
-    """How many keyframes that estimate rests on (0: the mean face)."""
+    """How many frames that estimate rests on (0: the mean face)."""
 
 
 @dataclass
@@ -120,11 +115,11 @@ class FaceBatch:
     descriptors: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     """What each region's network received, (N, K, K) (zeros where it did not run)."""
     identity: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
-    """(N, K) the person's identity coefficients each frame was solved with
-    (:func:`~mocapnet_total.face.person.identity_coefficients`; zeros: the mean face)."""
+    """(N, K) the person's identity coefficients at each frame (as FaceResult's; zeros:
+    the mean face)."""
     identity_keyframes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int),
                                            repr=False)
-    """(N,) how many keyframes that estimate rests on (0: the mean face)."""
+    """(N,) how many frames that estimate rests on (0: the mean face)."""
 
     def __len__(self) -> int:
         return len(self.values)
@@ -176,9 +171,10 @@ class FaceCapture:
     solves the head against it (:mod:`mocapnet_total.face.person`): structure from motion
     on the rigid points, keyframes chosen for the spread of their poses, the head network's
     rotation as the start of a few Gauss–Newton steps, and the landmarks with the person's
-    difference from the mean face taken out before the eye and mouth networks read them.
-    Stills (the neutral policy) keep the head network's rotation and get the identity
-    their own landmarks show (:func:`~mocapnet_total.face.identity.one_view_identity`).
+    difference from the mean face taken out before the eye and mouth networks read them;
+    the result's identity is what the frames show under that pose and expression, averaged
+    (:class:`~mocapnet_total.face.identity.ViewMean`). Stills (the neutral policy) keep
+    the head network's rotation and each get the identity their own landmarks show.
     ``person=False`` runs the networks alone (the head network's rotation as it is); so
     does ``refine`` > 0, whose fit estimates the identity itself. ``expression_fit`` (the
     default, video only) then fits the brow and mouth channels to the landmarks they
@@ -253,10 +249,9 @@ class FaceCapture:
         """Forget held values and filter state (a new video)."""
         self._last: dict[str, np.ndarray] = {}
         self._last_translation: np.ndarray | None = None
-        self._person = PersonEstimate.new()  # the face learnt from this video so far
+        self._person, self._views = PersonEstimate.new(), ViewMean()  # the video's face
         self._identity_sum: np.ndarray | None = None  # refinement: identities fitted so far
-        self._identity_frames = 0
-        self._frames = 0  # frames since reset: the filters' clock without timestamps
+        self._identity_frames = self._frames = 0  # _frames since reset: the filters' clock
         self._baseline.reset()
         for f in (self._smoothing, self._gaze_filter):
             if f is not None:
@@ -379,13 +374,15 @@ class FaceCapture:
             hip_position(rotation, translation)
         gaze_local = eye_directions(self.rig, values[:, self._rig_cols]) @ CAMERA_FROM_BVH.T
         gaze = np.einsum("nij,nkj->nki", rotation, gaze_local)
-        identity = pose.identity  # 9. a still: the identity its own landmarks show
-        if self.person and self.policy == "neutral" and head_ran is not None:
-            identity = one_view_identity(self.rig, values[:, self._rig_cols], rotation,
-                                         translation, pts, intr, self.threshold, head_ran)
+        identity, views = pose.identity, pose.keyframes  # 9. the identity the landmarks
+        if self.person:  # show under that pose and expression: a still's, a video's mean
+            identity, views = self._views.run(self.rig, values[:, self._rig_cols], rotation,
+                                              translation, pts, intr, self.threshold,
+                                              head_ran, self._frames - n, pose.gaps,
+                                              still=self.policy == "neutral")
         return FaceBatch(self.channel_names, values, rotation, translation,
                          {"right": gaze[:, 0], "left": gaze[:, 1]}, status, descriptors,
-                         identity, pose.keyframes)
+                         identity, views)
 
     @staticmethod
     def _head_rotation(neck1: np.ndarray, camera: np.ndarray | None,

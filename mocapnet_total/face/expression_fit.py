@@ -13,7 +13,7 @@ Per region (:data:`FIT_REGIONS`: each brow, the mouth's lips and jaw; one block-
 system per frame), on the frames where the region ran, at the free pose (the nose and
 jaw line, which no region holds: :func:`~mocapnet_total.face.person.free_pose`), so a
 masked region leaves the others bit-identical; a frame's result does not depend on its
-batch. The residual is the rig's own, posed exactly (:func:`posed_points`:
+batch. The residual is the rig's own, posed exactly (:mod:`~mocapnet_total.face.posing`:
 the fitted landmarks only, all frames at once); the Jacobian is the rig's at rest (the
 mean face, no expression) turned by each frame's head rotation, which a single step
 tolerates. The jaw line is not fitted: on a turning head its landmarks slide along the
@@ -32,17 +32,16 @@ from typing import Any
 
 import numpy as np
 
-from mocapnet_total.armature import axis_rotation
 from mocapnet_total.caching import identity_cached
 from mocapnet_total.camera import CAMERA_FROM_BVH
 from mocapnet_total.face.identity import identity_basis
 from mocapnet_total.face.person import PersonPose, free_pose
-from mocapnet_total.face.rig import ROTATION_ORDER, Rig, pose_points
+from mocapnet_total.face.posing import face_parts, posed
+from mocapnet_total.face.rig import Rig, pose_points
 from mocapnet_total.linear_solve import solve
 
-__all__ = ["BASELINE_FRAMES", "FIT_REGIONS",
-           "SIGMA_DEG", "Baseline", "FitRegion", "fit_expression", "fit_video_frames",
-           "posed_points"]
+__all__ = ["BASELINE_FRAMES", "FIT_POINTS", "FIT_REGIONS", "SIGMA_DEG", "Baseline", "FitRegion",
+           "fit_expression", "fit_video_frames"]
 
 SIGMA_DEG = 5.0
 """How far (1 σ) the networks' values are trusted, in degrees: a channel this far from
@@ -140,96 +139,11 @@ class Baseline:
         return np.array(rows, dtype=np.float64).reshape(correction.shape)
 
 
-@dataclass(frozen=True)
-class _Tables:
-    """The rig's forward model, cut down to the fitted landmarks, and its Jacobian.
-
-    A landmark skinned to a joint moves as the joint's last rotated ancestor-or-self
-    does (the joints between only carry offsets), so only the joints with channels
-    count: each turns about its pivot, under its rotated ancestor if it has one."""
-
-    points: np.ndarray  # (P,) landmarks the regions fit, in posed_points' order
-    rest_weight: np.ndarray  # (P,) their weight on joints nothing turns (the head's too)
-    joints: np.ndarray  # (D,) the rotated joints they hang from (rig indices)
-    levels: tuple[tuple[np.ndarray, np.ndarray], ...]  # joints under a rotated one, parents
-    channels: np.ndarray  # (2, D) each joint's first and second channel (C: none)
-    turns: np.ndarray  # (2, 3, D, 3, 3) their axes: R(θ) = P + cos θ·Q + sin θ·S
-    pair_point: np.ndarray  # (E,) each skin entry's landmark, under a turned joint
-    pair_joint: np.ndarray  # (E,) its joint
-    gather: np.ndarray  # (P, E) each point's entries' weights: the skinning, one product
-    jacobian: np.ndarray  # (70, 3, C) head-local cm per degree, at rest, mean face
+FIT_POINTS = tuple(p for r in FIT_REGIONS for p in r.points)
+"""Every fitted landmark, region by region: the order the step's rows take."""
 
 
 @identity_cached
-def _tables(rig: Rig) -> _Tables:
-    points = np.array([p for r in FIT_REGIONS for p in r.points])  # region by region
-    if len(set(points.tolist())) != len(points):
-        raise ValueError("a landmark is fitted by two regions")
-    at = {int(p): k for k, p in enumerate(points)}
-    rotated = {int(rig.channel_joint[c]) for c, spec in enumerate(rig.channels)
-               if spec.is_rotation}
-
-    def turning(joint: int) -> int:  # the last rotated joint on the way up, or -1
-        while joint >= 0 and joint not in rotated:
-            joint = int(rig.parents[joint])
-        return joint
-
-    entries: list[list[tuple[int, float]]] = [[] for _ in points]
-    for joint, ids, weights in rig.skin:
-        for p, w in zip(ids.tolist(), weights.tolist(), strict=True):
-            if p in at:
-                entries[at[p]].append((turning(int(joint)), float(w)))
-    joints: list[int] = []
-    for j in sorted({j for e in entries for j, _ in e if j >= 0}):
-        chain = []
-        while j >= 0:
-            chain.append(j)
-            j = turning(int(rig.parents[j]))
-        joints.extend(c for c in reversed(chain) if c not in joints)  # parents first
-    local = {j: k for k, j in enumerate(joints)}
-    parent = [local.get(turning(int(rig.parents[j])), -1) for j in joints]
-    depth = [0] * len(joints)
-    for k, q in enumerate(parent):  # parents come first
-        depth[k] = depth[q] + 1 if q >= 0 else 0
-    levels = tuple((np.array([k for k in range(len(joints)) if depth[k] == d]),
-                    np.array([parent[k] for k in range(len(joints)) if depth[k] == d]))
-                   for d in range(1, max(depth) + 1))
-    channels = np.full((2, len(joints)), len(rig.channels), dtype=np.intp)
-    turns = np.zeros((2, 3, len(joints), 3, 3))
-    turns[:, 0] = np.eye(3)  # no channel: P = I, Q = S = 0
-    for k, j in enumerate(joints):
-        own = sorted((ROTATION_ORDER.index(spec.kind[0]), c)
-                     for c, spec in enumerate(rig.channels)
-                     if spec.is_rotation and int(rig.channel_joint[c]) == j)
-        if len(own) > 2:
-            raise ValueError(f"joint {rig.joint_names[j]} has {len(own)} rotation channels")
-        for slot, (axis, c) in enumerate(own):  # in the armature's order: Z · X · Y
-            channels[slot, k] = c
-            turns[slot, :, k] = _axis_parts("ZXY"[axis])
-    rest_weight = rig.rest_weight[points].astype(np.float64)
-    pair_point, pair_joint, pair_weight = [], [], []
-    for k, e in enumerate(entries):
-        for j, w in e:
-            if j < 0:  # skinned to a joint nothing turns: it stays where it is
-                rest_weight[k] += w
-            else:
-                pair_point.append(k)
-                pair_joint.append(local[j])
-                pair_weight.append(w)
-    pair_point = np.array(pair_point)
-    gather = np.zeros((len(points), len(pair_point)))
-    gather[pair_point, np.arange(len(pair_point))] = pair_weight
-    return _Tables(points, rest_weight, np.array(joints), levels, channels, turns,
-                   pair_point, np.array(pair_joint), gather, _rest_jacobian(rig))
-
-
-def _axis_parts(axis: str) -> np.ndarray:
-    """P, Q, S (3, 3, 3) of a rotation about ``axis``: R(θ) = P + cos θ·Q + sin θ·S."""
-    one, half = axis_rotation(axis, 0.0), axis_rotation(axis, 180.0)  # P + Q, P − Q
-    projection = (one + half) / 2.0
-    return np.stack([projection, (one - half) / 2.0, axis_rotation(axis, 90.0) - projection])
-
-
 def _rest_jacobian(rig: Rig, step: float = 0.5) -> np.ndarray:
     """d(landmarks)/d(channel) at rest, central differences of the rig itself."""
     c = len(rig.channels)
@@ -238,43 +152,6 @@ def _rest_jacobian(rig: Rig, step: float = 0.5) -> np.ndarray:
     values[c + np.arange(c), np.arange(c)] = -step
     posed = pose_points(rig, values)
     return np.moveaxis((posed[:c] - posed[c:]) / (2 * step), 0, -1)
-
-
-def posed_points(rig: Rig, values: np.ndarray, rest: np.ndarray,
-                 pivots: np.ndarray) -> np.ndarray:
-    """The fitted landmarks (N, P, 3), head-local cm, posed by channel values (N, C) on
-    faces ``rest`` (N, 70, 3) with bone ``pivots`` (N, J, 3): what
-    :func:`~mocapnet_total.face.rig.pose_points` gives for them (to 1e-12), but from the
-    rotated joints alone, in a few dozen array operations whatever N is."""
-    return _posed(rig, values, _face_parts(rig, rest, pivots))
-
-
-def _face_parts(rig: Rig, rest: np.ndarray, pivots: np.ndarray) -> tuple[np.ndarray, ...]:
-    """What posing needs of faces (N, ...) whatever the channels, so that one identity's
-    is made once (:func:`_faces`): the rotated joints' pivots (N, D, 3), the points'
-    unturned part (N, P, 3), each skin entry's arm from its joint (N, E, 3), and each
-    level's arms from its parents (N, D_l, 3, 1)."""
-    t = _tables(rig)
-    pos = pivots[:, t.joints]
-    p = rest[:, t.points]
-    return (pos, p * t.rest_weight[:, None], p[:, t.pair_point] - pos[:, t.pair_joint],
-            *((pos[:, joints] - pos[:, parents])[..., None] for joints, parents in t.levels))
-
-
-def _posed(rig: Rig, values: np.ndarray, parts: tuple[np.ndarray, ...]) -> np.ndarray:
-    t = _tables(rig)
-    pos, still, arm, *arms = parts
-    rad = np.deg2rad(np.concatenate([values, np.zeros((len(values), 1))], axis=1)[:, t.channels])
-    cos, sin = np.cos(rad)[..., None, None], np.sin(rad)[..., None, None]   # (N, 2, D, 1, 1)
-    turn = t.turns[:, 0] + cos * t.turns[:, 1] + sin * t.turns[:, 2]      # (N, 2, D, 3, 3)
-    world = turn[:, 0] @ turn[:, 1]  # each joint's own rotation, for now
-    shift = pos.copy()  # where each joint's pivot goes
-    for (joints, parents), level in zip(t.levels, arms, strict=True):
-        up = world[:, parents]
-        world[:, joints] = up @ world[:, joints]
-        shift[:, joints] = shift[:, parents] + (up @ level)[..., 0]
-    moved = (world[:, t.pair_joint] @ arm[..., None])[..., 0] + shift[:, t.pair_joint]
-    return still + t.gather @ moved                                   # (N, P, 3)
 
 
 @dataclass(frozen=True)
@@ -298,17 +175,17 @@ class _Fitted:
 
 @identity_cached
 def _fitted(rig: Rig) -> _Fitted:
-    t = _tables(rig)
+    points, rest_jacobian = np.array(FIT_POINTS), _rest_jacobian(rig)
     names = [c.name for c in rig.channels]
     columns = [names.index(c) for r in FIT_REGIONS for c in r.channels]
-    jacobian = np.zeros((len(t.points), 3, len(columns)))
+    jacobian = np.zeros((len(points), 3, len(columns)))
     blocks, row, col = [], 0, 0
     for r in FIT_REGIONS:
         rows, cols = slice(row, row + len(r.points)), slice(col, col + len(r.channels))
-        jacobian[rows, :, cols] = t.jacobian[list(r.points)][:, :, columns[cols]]
+        jacobian[rows, :, cols] = rest_jacobian[list(r.points)][:, :, columns[cols]]
         blocks.append(cols)
         row, col = rows.stop, cols.stop
-    return _Fitted(tuple(r.region for r in FIT_REGIONS), t.points,
+    return _Fitted(tuple(r.region for r in FIT_REGIONS), points,
                    np.array(columns), jacobian,
                    np.array([rig.channels[c].lo for c in columns]),
                    np.array([rig.channels[c].hi for c in columns]), tuple(blocks),
@@ -400,9 +277,9 @@ def fit_expression(rig: Rig, values: np.ndarray, identity: np.ndarray,
 
 def _faces(rig: Rig, identity: np.ndarray) -> tuple[np.ndarray, ...]:
     """The eyeballs' midpoint (N, 1, 3), the outer eye corners (N, 2, 3) and
-    :func:`_face_parts` of identities (N, K), each distinct one made alone and kept (a
-    matrix product over many rows rounds by how many there are; an estimate changes a
-    few times a second, so few are distinct)."""
+    :func:`~mocapnet_total.face.posing.face_parts` of identities (N, K), each distinct
+    one made alone and kept (a matrix product over many rows rounds by how many there
+    are; an estimate changes a few times a second, so few are distinct)."""
     made = _made(rig)
     basis = identity_basis()
     out = []
@@ -414,7 +291,7 @@ def _faces(rig: Rig, identity: np.ndarray) -> tuple[np.ndarray, ...]:
             rest = basis.points_for(row[None], rig)
             pivots = basis.joints_for(row[None], rig)
             made[key] = (pivots[:, list(rig.eye_centres)].mean(axis=1, keepdims=True),
-                         rest[:, list(_SCALE_POINTS)], *_face_parts(rig, rest, pivots))
+                         rest[:, list(_SCALE_POINTS)], *face_parts(rig, rest, pivots, FIT_POINTS))
         out.append(made[key])
     if len(out) == 1:
         return out[0]
@@ -435,7 +312,7 @@ def _step(rig: Rig, values: np.ndarray, identity: np.ndarray, rotation: np.ndarr
     n = len(values)
     origin, corners, *parts = _faces(rig, identity)
     turn = rotation @ CAMERA_FROM_BVH / 100.0   # head-local cm → camera metres
-    scaled = np.concatenate([corners, _posed(rig, values, tuple(parts))], axis=1)
+    scaled = np.concatenate([corners, posed(rig, values, tuple(parts), FIT_POINTS)], axis=1)
     x = (scaled - origin) @ turn.transpose(0, 2, 1) + translation[:, None]  # camera metres
     focal, centre = intrinsics[:, None, :2], intrinsics[:, None, 2:]
     z = x[..., 2:]

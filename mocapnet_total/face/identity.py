@@ -9,17 +9,22 @@ sits wider still turns about its own centre. Coefficients are drawn uniformly in
 
 One face alone (a still) gets the identity that best explains its landmarks under the
 pose and expression already estimated (:func:`one_view_identity`): with those held the
-posed face is affine in the coefficients, so a few Gauss–Newton steps through the
-camera's projection solve it.
+posed face is nearly affine in the coefficients, so a Gauss–Newton step through the
+camera's projection solves it. A video gets the mean of such views over its frames
+(:class:`ViewMean`): the expressions that come and go average out, the shape stays.
 """
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
+from mocapnet_total.caching import identity_cached
+from mocapnet_total.camera import CAMERA_FROM_BVH
+from mocapnet_total.face.posing import ALL_LANDMARKS, face_parts, posed
 from mocapnet_total.face.rig import Rig, load_rig, pose_points, to_camera
 from mocapnet_total.landmarks import (
     INNER_MOUTH,
@@ -191,10 +196,30 @@ ONE_VIEW_PRIOR = 0.02
 """Weight of the pull of each coefficient towards 0, against point errors in units of
 d_outer (``fit.fit_face``'s convention): what keeps a single view's identity from taking
 every residual. Not tuned on the three annotated stills, whose NME it takes from
-0.096/0.075/0.067 (the mean face) to 0.056/0.041/0.026 (session 11, docs/accuracy.md)."""
-ONE_VIEW_ITERATIONS = 2
+0.096/0.075/0.067 (the mean face) to 0.056/0.042/0.026 (docs/accuracy.md)."""
+ONE_VIEW_ITERATIONS = 1
+"""Gauss–Newton steps: a second moved no NME on the stills or the clips by more than
+0.0001 (session 12)."""
 ONE_VIEW_BOUND = 2.0
 """The coefficients stay within ±this (``fit.fit_face``'s bounds)."""
+
+
+@identity_cached
+def _mean_face(rig: Rig) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """The head frame's origin (3,) and the posing parts of the rig's mean face."""
+    return (rig.positions[list(rig.eye_centres)].mean(axis=0),
+            face_parts(rig, rig.points[None], rig.positions[None], ALL_LANDMARKS))
+
+
+@identity_cached
+def _turned_columns(rig: Rig) -> np.ndarray:
+    """(3, K'·70) each shape coefficient's landmark displacement in the head frame's
+    camera axes, metres per unit, about the head frame's origin (the eye centres, which
+    the coefficient moves too): what the head's rotation turns into the camera."""
+    basis, free = identity_basis(), shape_coefficients()
+    origin = basis.joints[free][:, list(rig.eye_centres)].mean(axis=1)
+    local = (basis.points[free] - origin[:, None]) @ CAMERA_FROM_BVH.T / 100.0
+    return np.ascontiguousarray(np.moveaxis(local, -1, 0).reshape(3, -1))
 
 
 def one_view_identity(rig: Rig, values: np.ndarray, head_rotation: np.ndarray,
@@ -209,9 +234,12 @@ def one_view_identity(rig: Rig, values: np.ndarray, head_rotation: np.ndarray,
     ``frames`` (N,) bool: which to solve (default all; the rest keep the mean face,
     zeros). Every coefficient but the overall scale (which one view cannot tell from
     distance) is solved by damped Gauss–Newton on the visible points, in units of the
-    frame's outer eye-corner distance, with ``prior`` pulling each towards 0. Each frame
-    is its own problem, so its answer does not depend on the batch. A frame without both
-    outer eye corners keeps the mean face.
+    frame's outer eye-corner distance, with ``prior`` pulling each towards 0: the mean
+    face posed exactly, each coefficient's rest displacement turned by the head (how the
+    expression would move it is left out: on the stills the exact posed displacements
+    gave NME within 0.0011, at about 10× the cost). Each frame is its own problem, so its
+    answer does not depend on the batch. A frame without both outer eye corners keeps
+    the mean face.
     """
     basis = identity_basis()
     n, k_all = len(values), len(basis.names)
@@ -223,31 +251,105 @@ def one_view_identity(rig: Rig, values: np.ndarray, head_rotation: np.ndarray,
     rows = np.flatnonzero(use if frames is None else use & frames)
     if not len(rows):
         return out
-    values, rot, trans = values[rows], head_rotation[rows], head_translation[rows]
-    m, k = len(rows), len(free)
-    # affine in the coefficients: the mean face's points and one unit of each coefficient
-    units = np.zeros((m, k + 1, k_all))
-    units[:, np.arange(k) + 1, free] = 1.0
-    posed = camera_points(rig, np.repeat(values, k + 1, axis=0), units.reshape(-1, k_all),
-                          np.repeat(rot, k + 1, axis=0), np.repeat(trans, k + 1, axis=0)
-                          ).reshape(m, k + 1, N_FACE, 3)
-    base, columns = posed[:, 0], posed[:, 1:] - posed[:, :1]  # (m, 70, 3), (m, k, 70, 3)
-    w = visible[rows][..., None] / d[rows][:, None, None]  # (m, 70, 1): 1/d_outer or 0
-    target, fx_fy = pixels[rows], intrinsics[rows][:, None, :2]
-    centre = intrinsics[rows][:, None, 2:]
+    for piece in (rows[i:i + VIEW_PIECE] for i in range(0, len(rows), VIEW_PIECE)):
+        out[piece[:, None], free] = _views(rig, values[piece], head_rotation[piece],
+                                           head_translation[piece], pixels[piece],
+                                           visible[piece] / d[piece][:, None], intrinsics[piece],
+                                           prior, iterations)
+    return out
+
+
+VIEW_PIECE = 32
+"""Frames per piece of :func:`one_view_identity`'s arrays (~0.1 MB a frame): whole
+batches outgrow the cache (300 views at once took 0.185 ms a view, in pieces of 16–64
+0.154–0.157, one check). Each frame's arithmetic is its own, so the pieces give the same
+bits as any batch."""
+
+
+def _views(rig: Rig, values: np.ndarray, rot: np.ndarray, translation: np.ndarray,
+           pixels: np.ndarray, w: np.ndarray, intrinsics: np.ndarray, prior: float,
+           iterations: int) -> np.ndarray:
+    """The free coefficients (m, K') of frames whose points weigh ``w`` (m, 70)."""
+    m, k = len(values), len(shape_coefficients())
+    # the mean face posed exactly, and each coefficient's displacement turned by the head
+    origin, parts = _mean_face(rig)
+    parts = (np.broadcast_to(parts[0], (m, *parts[0].shape[1:])), *parts[1:])
+    base = to_camera(posed(rig, values, parts, ALL_LANDMARKS), rot, translation, origin)
+    col = np.matmul(rot, _turned_columns(rig)).reshape(m, 3, k, N_FACE)  # camera m/unit
+    f, c = intrinsics[:, :2], intrinsics[:, 2:]
+    target = np.concatenate([pixels[..., 0], pixels[..., 1]], axis=1)  # (m, 140)
     a = np.zeros((m, k))
     damping = prior**2 * np.eye(k)
+    jac = np.empty((m, k, 2 * N_FACE))
     for _ in range(iterations):
-        x = base + np.einsum("mk,mkpc->mpc", a, columns)
-        z = x[..., 2:]
-        r = (fx_fy * x[..., :2] / z + centre - target) * w  # (m, 70, 2)
+        x, y, z = (base[..., i] + (a[:, None] @ col[:, i])[:, 0] for i in range(3))
+        fu, fv = f[:, :1] * w / z, f[:, 1:] * w / z  # (m, 70)
+        r = np.concatenate([fu * x, fv * y], axis=1) + np.repeat(c, N_FACE, axis=1) * \
+            np.tile(w, 2) - target * np.tile(w, 2)
         # d(u, v)/d(coefficient): the projection's derivative along each column
-        dx = columns[..., :2] - x[:, None, :, :2] * columns[..., 2:] / z[:, None]
-        jac = fx_fy[:, None] * dx / z[:, None] * w[:, None]  # (m, k, 70, 2)
-        jac = jac.reshape(m, k, -1)
-        lhs = np.einsum("mki,mli->mkl", jac, jac) + damping
-        rhs = np.einsum("mki,mi->mk", jac, r.reshape(m, -1)) + prior**2 * a
+        np.multiply(col[:, 0], fu[:, None], out=jac[..., :N_FACE])
+        jac[..., :N_FACE] -= col[:, 2] * (fu * x / z)[:, None]
+        np.multiply(col[:, 1], fv[:, None], out=jac[..., N_FACE:])
+        jac[..., N_FACE:] -= col[:, 2] * (fv * y / z)[:, None]
+        lhs = jac @ jac.transpose(0, 2, 1) + damping
+        rhs = (jac @ r[..., None])[..., 0] + prior**2 * a
         a = np.clip(a - np.linalg.solve(lhs, rhs[..., None])[..., 0],
                     -ONE_VIEW_BOUND, ONE_VIEW_BOUND)
-    out[rows[:, None], free] = a
-    return out
+    return a
+
+
+VIEW_EVERY = 10
+"""On video, every this many frames (counted from ``reset()``, so any batch split takes
+the same ones) whose head ran is a view of the person's identity (:class:`ViewMean`).
+Every frame gave the same NME on the shared clips to within 0.001 at 10× the cost;
+every 30th 0.001 worse (session 12, docs/accuracy.md)."""
+
+
+@dataclass
+class ViewMean:
+    """A video's identity so far: the mean of its views (:func:`one_view_identity` of
+    every :data:`VIEW_EVERY`-th frame whose head ran, with that frame's pose and
+    expression), since the person was last forgotten (a new face-free gap, or
+    ``reset()``). One view cannot tell a held expression from a shape; over a video the
+    expressions average out and the shape stays. The running sum adds one frame at a
+    time in order, so a frame gets the same bits in any batch split."""
+
+    total: np.ndarray | None = None  # (K,) sum of the views so far
+    views: int = 0
+    gaps: int = 0  # the person's face-free gaps when the sum began
+
+    def run(self, rig: Rig, values: np.ndarray, head_rotation: np.ndarray,
+            head_translation: np.ndarray, points: np.ndarray, intrinsics: np.ndarray,
+            threshold: float, ran: np.ndarray | None, first: int,
+            gaps: np.ndarray | None, still: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Each frame's identity (N, K) and how many views it averages (N,): ``first``
+        is the batch's first frame's index since reset, ``ran`` (N,) where the head ran
+        (None: nowhere), ``gaps`` (N,) the person's gaps at each frame (None: no gap);
+        the rest as :func:`one_view_identity` takes them. ``still``: every frame whose
+        head ran is its own view, and nothing carries to the next (stills)."""
+        n, k = len(values), len(identity_basis().names)
+        if not n:
+            return np.zeros((0, k)), np.zeros(0, dtype=int)
+        take = np.zeros(n, dtype=bool) if ran is None else ran.copy()
+        if not still:
+            take &= (first + np.arange(n)) % VIEW_EVERY == 0
+            same = gaps is None or bool((np.asarray(gaps) == self.gaps).all())
+            if not take.any() and self.total is not None and same:  # most single frames
+                return np.tile(self.total / max(self.views, 1), (n, 1)), np.full(n, self.views)
+        views = (one_view_identity(rig, values, head_rotation, head_translation, points,
+                                   intrinsics, threshold, take) if take.any()
+                 else np.zeros((n, k)))
+        if still:
+            return views, (take & views.any(axis=1)).astype(int)
+        gaps = np.full(n, self.gaps) if gaps is None else np.asarray(gaps)
+        mean, count = np.empty((n, k)), np.empty(n, dtype=int)
+        starts = [0, *(np.flatnonzero(np.diff(gaps)) + 1).tolist(), n]
+        for s, e in itertools.pairwise(starts):
+            if self.total is None or gaps[s] != self.gaps:
+                self.total, self.views, self.gaps = np.zeros(k), 0, int(gaps[s])
+            used = take[s:e] & views[s:e].any(axis=1)  # a view without both eye corners: none
+            summed = np.cumsum(np.vstack([self.total, views[s:e] * used[:, None]]), axis=0)[1:]
+            count[s:e] = self.views + np.cumsum(used)
+            mean[s:e] = summed / np.maximum(count[s:e], 1)[:, None]
+            self.total, self.views = summed[-1], int(count[e - 1])
+        return mean, count

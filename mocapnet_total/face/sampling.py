@@ -203,13 +203,19 @@ ChannelMotion = Callable[[np.ndarray, np.random.Generator], np.ndarray]
 """``(times s, rng) -> values`` in degrees: one channel's curve over a video."""
 
 
-def wandering_head(t: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Slow head turns: yaw up to ±30°, pitch up to ±15°, each a sinusoid of random
-    frequency (0.05–0.2 Hz) and phase."""
+def wandering_head(t: np.ndarray, rng: np.random.Generator,
+                   yaw_deg: float = 30.0) -> tuple[np.ndarray, np.ndarray]:
+    """Slow head turns: yaw up to ±``yaw_deg``, pitch up to ±15°, each a sinusoid of
+    random frequency (0.05–0.2 Hz) and phase."""
     f_yaw, f_pitch = rng.uniform(0.05, 0.2, 2)
-    yaw = 30 * np.sin(2 * np.pi * f_yaw * t + rng.uniform(0, 2 * np.pi))
+    yaw = yaw_deg * np.sin(2 * np.pi * f_yaw * t + rng.uniform(0, 2 * np.pi))
     pitch = 15 * np.sin(2 * np.pi * f_pitch * t + rng.uniform(0, 2 * np.pi))
     return pitch, yaw
+
+
+def turning_head(t: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Wider turns, yaw up to ±40° (issue #15's unseen-face videos)."""
+    return wandering_head(t, rng, 40.0)
 
 
 @dataclass(frozen=True)
