@@ -112,7 +112,8 @@ class Sink(Protocol):
 class BvhSink:
     """The BVH on the armature of the parts asked for, written per batch. ``person``:
     the face joints' OFFSETs become the person's face as learnt by the end of the
-    capture (``IdentityBasis.offsets_for`` of the last frame's identity), patched into
+    capture (``IdentityBasis.offsets_for`` of the last identity that rests on a frame:
+    a face-free gap at the end forgets the person, not the file's face), patched into
     the header at close."""
 
     def __init__(self, path: Path, ctx: SinkContext, person: bool = False) -> None:
@@ -135,8 +136,9 @@ class BvhSink:
     def write(self, batch: CaptureBatch) -> None:
         rows = batch.rows[:, self._cols]
         self._writer.write(rows, self._texts(rows, batch))
-        if self._face and len(batch.face.identity):
-            self._identity = batch.face.identity[-1]
+        rested = np.flatnonzero(np.asarray(batch.face.identity_keyframes) > 0)
+        if self._face and len(batch.face.identity) and len(rested):
+            self._identity = batch.face.identity[rested[-1]]
 
     def _texts(self, rows: NDArray[np.float64], batch: CaptureBatch) -> dict[int, list[str]]:
         """The face channels' texts for the columns that hold them bit for bit (under a

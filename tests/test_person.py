@@ -327,3 +327,29 @@ def test_gauss_newton_recovers_a_known_pose_and_no_frame_depends_on_its_batch() 
     omega = np.r_[np.zeros((1, 3)), [[1e-9, 0, 0]], rng.normal(0, 1.0, (20, 3))]
     np.testing.assert_allclose(_exp_so3(omega), Rotation.from_rotvec(omega).as_matrix(),
                                atol=1e-15)
+
+
+def test_a_face_free_end_does_not_take_the_person_out_of_the_bvh(tmp_path: Path) -> None:
+    """face_noface ends on a face-free stretch long enough to forget the person: the
+    last frames' identity is the mean face, but the BVH written with --armature person
+    keeps the person seen before it (the last identity that rests on a view)."""
+    import json
+
+    from mocapnet_total import bvh
+    from mocapnet_total.cli import EXIT_OK, main
+    from mocapnet_total.face.identity import identity_basis
+    from mocapnet_total.shipped import samples_dir
+
+    src = str(samples_dir() / "landmarks" / "face_noface.jsonl.gz")
+    out, jsonl = tmp_path / "o.bvh", tmp_path / "o.jsonl"
+    assert main(["capture", src, "--parts", "face", "--armature", "person", "--bvh", str(out),
+                 "--jsonl", str(jsonl), "-q"]) == EXIT_OK
+    rows = [json.loads(line)["identity"] for line in jsonl.read_text().splitlines()[1:]]
+    assert rows[-1]["keyframes"] == 0 and not any(rows[-1]["coefficients"])  # forgotten
+    seen = [r for r in rows if r["keyframes"] > 0][-1]
+    rig, m = load_rig(), bvh.load(out)
+    rest = m.armature.rest_positions()
+    pivots = rest[[m.armature.joint_index(n) for n in rig.joint_names]]
+    learnt = identity_basis().joints_for(np.array(seen["coefficients"])[None], rig)[0]
+    np.testing.assert_allclose(pivots - pivots[0], learnt - learnt[0], atol=1e-4)
+    assert np.abs(learnt - rig.positions).max() > 0.05  # not MocapNET's face
