@@ -168,7 +168,8 @@ def test_a_settings_change_redoes_the_work_and_force_redoes_all(tmp_path: Path) 
     assert len(again.done) == 3 and (out / "clip00.csv").read_bytes() == plain
 
 
-def test_armature_person_reaches_the_batch_bvh_as_capture_writes_it(tmp_path: Path) -> None:
+def test_armature_person_reaches_the_batch_bvh_as_capture_writes_it(
+        tmp_path: Path, watchdog: None) -> None:
     """batch --armature person: each BVH is what capture --armature person writes for
     that input (the person's face offsets in the header), and a later run on MocapNET's
     armature redoes the inputs (the manifest records the choice)."""

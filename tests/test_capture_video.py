@@ -158,7 +158,8 @@ def test_a_still_with_a_face_gives_one_frame(shared: Path, tmp_path: Path) -> No
     assert bvh.load(out).frames.shape[0] == 1
 
 
-def test_each_photo_in_a_folder_stands_alone(shared: Path, tmp_path: Path) -> None:
+def test_each_photo_in_a_folder_stands_alone(shared: Path, tmp_path: Path,
+                                               watchdog: None) -> None:
     """A folder of photos of different people is not one person's video: each photo's
     result is what capturing it alone gives (the "auto" policy runs stills as stills)."""
     photos = sorted((shared / "real" / "images").glob("*-ph.jpg"))[:2]

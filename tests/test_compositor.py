@@ -280,8 +280,8 @@ def test_the_policy_follows_the_input_stills_stand_alone(tmp_path: Path) -> None
     assert CaptureSettings(policy="hold").for_input("a.pts").policy == "hold"
 
 
-def test_a_pts_still_gets_its_own_face_not_a_videos_first_frame(shared: Path,
-                                                                tmp_path: Path) -> None:
+def test_a_pts_still_gets_its_own_face_not_a_videos_first_frame(
+        shared: Path, tmp_path: Path, watchdog: None) -> None:
     """capture of one annotated still runs it as a still: its identity is the one
     FaceCapture's neutral policy fits to it (the hold policy would start a video at the
     mean face, and the still's NME would be 0.075 instead of 0.041: docs/accuracy.md)."""

@@ -329,7 +329,8 @@ def test_gauss_newton_recovers_a_known_pose_and_no_frame_depends_on_its_batch() 
                                atol=1e-15)
 
 
-def test_a_face_free_end_does_not_take_the_person_out_of_the_bvh(tmp_path: Path) -> None:
+def test_a_face_free_end_does_not_take_the_person_out_of_the_bvh(
+        tmp_path: Path, watchdog: None) -> None:
     """face_noface ends on a face-free stretch long enough to forget the person: the
     last frames' identity is the mean face, but the BVH written with --armature person
     keeps the person seen before it (the last identity that rests on a view)."""
