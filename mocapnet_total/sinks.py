@@ -136,9 +136,10 @@ class BvhSink:
     def write(self, batch: CaptureBatch) -> None:
         rows = batch.rows[:, self._cols]
         self._writer.write(rows, self._texts(rows, batch))
-        rested = np.flatnonzero(np.asarray(batch.face.identity_keyframes) > 0)
-        if self._face and len(batch.face.identity) and len(rested):
-            self._identity = batch.face.identity[rested[-1]]
+        if self._face and len(batch.face.identity):
+            rested = np.flatnonzero(np.asarray(batch.face.identity_keyframes) > 0)
+            if len(rested):
+                self._identity = batch.face.identity[rested[-1]]
 
     def _texts(self, rows: NDArray[np.float64], batch: CaptureBatch) -> dict[int, list[str]]:
         """The face channels' texts for the columns that hold them bit for bit (under a

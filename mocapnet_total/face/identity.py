@@ -222,6 +222,14 @@ def _turned_columns(rig: Rig) -> np.ndarray:
     return np.ascontiguousarray(np.moveaxis(local, -1, 0).reshape(3, -1))
 
 
+def solvable(points: np.ndarray, threshold: float) -> np.ndarray:
+    """(N,) which faces :func:`one_view_identity` can solve: both outer eye corners seen
+    (visible from ``threshold`` on) and apart, since they set the residuals' unit."""
+    visible = points[..., 2] >= threshold
+    return (visible[:, RIGHT_EYE_OUTER] & visible[:, LEFT_EYE_OUTER]
+            & (outer_eye_distance(points) > 0))
+
+
 def one_view_identity(rig: Rig, values: np.ndarray, head_rotation: np.ndarray,
                       head_translation: np.ndarray, points: np.ndarray, intrinsics: np.ndarray,
                       threshold: float, frames: np.ndarray | None = None,
@@ -247,7 +255,7 @@ def one_view_identity(rig: Rig, values: np.ndarray, head_rotation: np.ndarray,
     out = np.zeros((n, k_all))
     pixels, visible = points[..., :2], points[..., 2] >= threshold
     d = outer_eye_distance(points)
-    use = visible[:, RIGHT_EYE_OUTER] & visible[:, LEFT_EYE_OUTER] & (d > 0)
+    use = solvable(points, threshold)
     rows = np.flatnonzero(use if frames is None else use & frames)
     if not len(rows):
         return out
@@ -330,24 +338,24 @@ class ViewMean:
         n, k = len(values), len(identity_basis().names)
         if not n:
             return np.zeros((0, k)), np.zeros(0, dtype=int)
-        take = np.zeros(n, dtype=bool) if ran is None else ran.copy()
+        take = np.zeros(n, dtype=bool) if ran is None else ran & solvable(points, threshold)
+        gaps = np.full(n, self.gaps) if gaps is None else np.asarray(gaps)
         if not still:
             take &= (first + np.arange(n)) % VIEW_EVERY == 0
-            same = gaps is None or bool((np.asarray(gaps) == self.gaps).all())
-            if not take.any() and self.total is not None and same:  # most single frames
+            if not take.any() and self.total is not None and (gaps == self.gaps).all():
+                # most single frames: the running mean as it is
                 return np.tile(self.total / max(self.views, 1), (n, 1)), np.full(n, self.views)
         views = (one_view_identity(rig, values, head_rotation, head_translation, points,
                                    intrinsics, threshold, take) if take.any()
                  else np.zeros((n, k)))
         if still:
-            return views, (take & views.any(axis=1)).astype(int)
-        gaps = np.full(n, self.gaps) if gaps is None else np.asarray(gaps)
+            return views, take.astype(int)
         mean, count = np.empty((n, k)), np.empty(n, dtype=int)
         starts = [0, *(np.flatnonzero(np.diff(gaps)) + 1).tolist(), n]
         for s, e in itertools.pairwise(starts):
             if self.total is None or gaps[s] != self.gaps:
                 self.total, self.views, self.gaps = np.zeros(k), 0, int(gaps[s])
-            used = take[s:e] & views[s:e].any(axis=1)  # a view without both eye corners: none
+            used = take[s:e]
             summed = np.cumsum(np.vstack([self.total, views[s:e] * used[:, None]]), axis=0)[1:]
             count[s:e] = self.views + np.cumsum(used)
             mean[s:e] = summed / np.maximum(count[s:e], 1)[:, None]
