@@ -19,7 +19,8 @@ the motion with the noise: 1.5 % of d_outer on each coordinate of each point.
 Goal (issue #15): with the identity known, ≥ 0.95 for the jaw, the lids and the gaze, and
 ≥ 0.85 for every estimated channel.
 
-    python benchmarks/r2_identity.py [--n 4096] [--precision fp32]
+    python benchmarks/r2_identity.py [--n 4096] [--precision fp32] [--models DIR]
+        [--regions mouth]
 
 Needs the ``train`` extra (torch) for the data pipeline the cards were scored with.
 """
@@ -67,8 +68,9 @@ def observability(channels: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
     return motion, unique
 
 
-def scores(region: str, n: int | None, precision: str) -> list[dict]:
-    model = load_region(region, precision=precision)
+def scores(region: str, n: int | None, precision: str, models: str | None = None
+           ) -> list[dict]:
+    model = load_region(region, models, precision=precision)
     held = model.card["held_out"]
     task = TASKS[region]
     rows = {}
@@ -92,6 +94,10 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=None,
                     help="held-out draws per region (default: the card's, 16384)")
     ap.add_argument("--precision", default="fp32", choices=["fp32", "int8"])
+    ap.add_argument("--models", metavar="DIR",
+                    help="networks from 'mocapnet-total train' (default: the shipped ones)")
+    ap.add_argument("--regions", nargs="+", default=["reye", "mouth", "head"],
+                    choices=["reye", "mouth", "head"])
     args = ap.parse_args()
     print(f"{args.precision} networks; R² at {HELD_OUT_NOISE:.1%} of d_outer of noise "
           "(noise-free in brackets)\n")
@@ -99,8 +105,8 @@ def main() -> None:
           "| goal | met with the identity known | points' motion over the range "
           "(% d_outer) | its own share |")
     print("|---|---|---|---|---|---|---:|---:|")
-    for region in ("reye", "mouth", "head"):
-        for r in scores(region, args.n, args.precision):
+    for region in args.regions:
+        for r in scores(region, args.n, args.precision, args.models):
             met = "yes" if r["known"] >= r["goal"] else "no"
             seen = ("–", "–") if region == "head" else (f"{r['motion']:.1f}",
                                                         f"{r['unique']:.2f}")

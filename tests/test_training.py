@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
 
+from mocapnet_total.cli import build_parser  # noqa: E402
+from mocapnet_total.cli.train import config_from  # noqa: E402
+from mocapnet_total.errors import MocapnetError  # noqa: E402
 from mocapnet_total.face.ensemble import load_region  # noqa: E402
 from mocapnet_total.face.tasks import TASKS, TrainConfig  # noqa: E402
 from mocapnet_total.face.training import Trained, make_data, r2_scores, train  # noqa: E402
@@ -70,6 +74,26 @@ def test_even_a_tiny_model_learns_the_jaw(tiny: tuple[Trained, object]) -> None:
     """Three epochs on 4k samples already explain part of jaw opening on unseen faces."""
     card = tiny[0].card
     assert card["r2"]["jaw_Xrotation"] > 0.2
+
+
+def test_the_cards_command_repeats_the_recipe(tmp_path: Path) -> None:
+    """The card names the options that made it: parsed by the CLI, they give the same
+    recipe back (a longer schedule, the mean face alone)."""
+    torch.set_num_threads(1)
+    config = TrainConfig(samples=2048, held_out=512, epochs=2, width=32, depth=6, batch=128,
+                         patience=5, min_gain=0.002, lr_schedule="cosine", identity_range=0.0)
+    card = train("mouth", config, progress=False).card
+    assert card["command"].startswith("mocapnet-total train --region mouth")
+    args = build_parser().parse_args([*card["command"].split()[1:], "--out", str(tmp_path)])
+    got = config_from(args)
+    for field in ("samples", "epochs", "width", "depth", "patience", "min_gain",
+                  "lr_schedule", "identity_range"):
+        assert getattr(got, field) == getattr(config, field), field
+    assert card["training"]["lr_schedule"] == "cosine"
+    assert card["training"]["identity_range"] == 0.0
+    args.identity_range = -1.0
+    with pytest.raises(MocapnetError, match="identity-range"):
+        config_from(args)
 
 
 def test_r2_of_a_perfect_and_a_constant_prediction() -> None:

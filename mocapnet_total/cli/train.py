@@ -5,9 +5,13 @@ from __future__ import annotations
 import argparse
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from mocapnet_total.cli._common import EXIT_OK, Handler
 from mocapnet_total.errors import MocapnetError
+
+if TYPE_CHECKING:
+    from mocapnet_total.face.tasks import TrainConfig
 
 HELP = "train a face region ensemble from synthetic samples and export ONNX"
 
@@ -27,11 +31,35 @@ def add(p: argparse.ArgumentParser) -> Handler:
     p.add_argument("--depth", type=int, default=d.depth,
                    help=f"hidden dense layers, a skip every three (default {d.depth})")
     p.add_argument("--epochs", type=int, default=d.epochs)
+    p.add_argument("--patience", type=int, default=d.patience,
+                   help=f"stop after this many epochs without a gain (default {d.patience})")
+    p.add_argument("--min-gain", type=float, default=d.min_gain, metavar="F",
+                   help="the share by which the held-out loss must fall to count as a gain "
+                        f"(default {d.min_gain:g})")
+    p.add_argument("--schedule", choices=["constant", "cosine"], default=d.lr_schedule,
+                   help="learning rate: constant, or annealed to 0 over --epochs "
+                        f"(default {d.lr_schedule})")
+    p.add_argument("--identity-range", type=float, default=d.identity_range, metavar="F",
+                   help="training faces' identity coefficients uniform in ±F (default "
+                        f"{d.identity_range:g}; 0: the mean face alone)")
     p.add_argument("--max-minutes", type=float, default=d.max_minutes,
                    help="stop a region's training after this long")
     p.add_argument("--threads", type=int, default=0, help="torch CPU threads (default all)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     return run
+
+
+def config_from(args: argparse.Namespace) -> TrainConfig:
+    """The training recipe the options ask for (what the card's ``command`` repeats)."""
+    from mocapnet_total.face.tasks import TrainConfig
+
+    if args.identity_range < 0 or not 0 <= args.min_gain < 1:
+        raise MocapnetError(f"--identity-range must be ≥ 0 and --min-gain in [0, 1), got "
+                            f"{args.identity_range:g} and {args.min_gain:g}")
+    return TrainConfig(samples=args.samples, seed=args.seed, epochs=args.epochs,
+                       max_minutes=args.max_minutes, width=args.width, depth=args.depth,
+                       patience=args.patience, min_gain=args.min_gain,
+                       lr_schedule=args.schedule, identity_range=args.identity_range)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,16 +68,13 @@ def run(args: argparse.Namespace) -> int:
     except ImportError:
         raise MocapnetError("training needs the 'train' extra: pip install "
                             "'mocapnet-total[train]'") from None
-    from mocapnet_total.face.tasks import TrainConfig
     from mocapnet_total.face.training import train
 
     torch.set_num_threads(args.threads or os.cpu_count() or 1)
     out = Path(args.out)
     regions = ["reye", "mouth", "head"] if args.region == "all" else [args.region]
+    config = config_from(args)
     for region in regions:
-        config = TrainConfig(samples=args.samples, seed=args.seed, epochs=args.epochs,
-                             max_minutes=args.max_minutes, width=args.width,
-                             depth=args.depth)
         card = train(region, config, out_dir=out, progress=not args.quiet).card
         width = max(len(c) for c in card["r2"])
         print(f"{region}: {card['samples']} training rows, {card['train_seconds']:.0f} s, "

@@ -34,12 +34,7 @@ from mocapnet_total.cpu import auto_precision
 from mocapnet_total.errors import InputError, MocapnetError
 from mocapnet_total.face import channels as ch
 from mocapnet_total.face.channels import REGIONS
-from mocapnet_total.face.descriptor import (
-    MAX_MISSING,
-    RegionDescriptor,
-    ensrm_parts,
-    joined,
-)
+from mocapnet_total.face.descriptor import MAX_MISSING, RegionDescriptor, ensrm_parts, joined
 from mocapnet_total.face.ensemble import Precision, RegionModel, load_region
 from mocapnet_total.face.expression_fit import Baseline, fit_video_frames
 from mocapnet_total.face.gaze import gaze_target
@@ -296,9 +291,16 @@ class FaceCapture:
         values = np.zeros((n, len(self.channel_names)))
         status = {r: np.full(n, "ok", dtype="<U7") for r in REGIONS}
         descriptors = {}
+        pool = self._pool if n >= _PARALLEL_MIN_FRAMES else None
+        pipelined = pool is not None
+        # no person's face to take out (none learnt yet, a still, person=False): the eyes
+        # and mouth read the landmarks as seen, in the head's eNSRM pass (same bits)
+        as_seen = not pipelined and (not self.person or self.policy != "hold"
+                                     or self._person.as_seen(n))
         # 1. the head network on the landmarks as seen
         head_camera, head_ran = None, None  # the head's rotation in the camera where it ran
-        d, ok, out = self._run_models(pts, ("head",))["head"]
+        first = self._run_models(pts, ("head", "reye", "mouth") if as_seen else ("head",))
+        d, ok, out = first["head"]
         if ok.any():  # relative to the viewing ray → camera
             ray = viewing_rotation(face_centre(pts[ok], self._centre, self.threshold), intr[ok])
             head_camera, head_ran = ray @ head_rotation_from_neck1(out[ok]), ok
@@ -306,7 +308,6 @@ class FaceCapture:
         # landmarks with the person's shape taken out: what the other networks read
         # (3 begins: on a large batch the eyes and mouth run in the pool per stretch tracked)
         pieces: list[Future[_RegionOutputs]] = []
-        pool = self._pool if n >= _PARALLEL_MIN_FRAMES else None
 
         def ready(_: slice, points: np.ndarray) -> None:
             if pool is not None:
@@ -314,7 +315,6 @@ class FaceCapture:
                                           ("reye", "mouth"))
                               for i in range(0, len(points), _PIECE))
 
-        pipelined = pool is not None
         if self.person:
             pose = track(self._person, pts, intr, head_camera, head_ran, self.threshold,
                          video=self.policy == "hold", ready=ready if pipelined else None,
@@ -330,8 +330,8 @@ class FaceCapture:
         values[:, self._out_cols["head"]] = out
         status["head"][~ok] = "missing"
         # 3. eyes and mouth (both eyes in one call, the left through the mirror)
-        results = (_joined_outputs([p.result() for p in pieces]) if pipelined
-                   else self._run_models(pose.points, ("reye", "mouth")))
+        results = (first if as_seen else _joined_outputs([p.result() for p in pieces])
+                   if pipelined else self._run_models(pose.points, ("reye", "mouth")))
         for region in ("reye", "leye", "mouth"):
             d, ok, out = results[region]
             if region == "leye":

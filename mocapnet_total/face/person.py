@@ -389,6 +389,12 @@ class PersonEstimate:
         """Keyframes held (the shape may rest on fewer: :attr:`rests_on`)."""
         return len(self.keys["pixels"])
 
+    def as_seen(self, frames: int) -> bool:
+        """Whether :func:`track` leaves the next ``frames`` frames' landmarks as they
+        are: they are solved against the mean face (nothing learnt yet) and none comes
+        after the end of the current block, where the shape may change."""
+        return self.shape is mean_face() and frames <= BLOCK - self.frames % BLOCK
+
     def take(self, pixels: np.ndarray, visible: np.ndarray, intrinsics: np.ndarray,
              rotation: np.ndarray, usable: np.ndarray) -> np.ndarray:
         """Frames (in order, never crossing a block boundary) with their poses; each

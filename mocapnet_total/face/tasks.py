@@ -91,7 +91,10 @@ class TrainConfig:
     lr: float = 1e-3
     batch: int = 256
     epochs: int = 24
-    patience: int = 3  # epochs without a 1 % gain in held-out loss before stopping
+    patience: int = 3  # epochs without a gain of min_gain in held-out loss before stopping
+    min_gain: float = 0.01  # the share by which the held-out loss must fall to count
+    lr_schedule: str = "constant"  # or "cosine": annealed to 0 over ``epochs``
+    identity_range: float = 1.5  # the training faces' identity, uniform in ±this
     max_minutes: float = 30.0
     variant: str = DESCRIPTOR_VARIANT
 

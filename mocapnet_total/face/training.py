@@ -170,6 +170,11 @@ class Trained:
     model: nn.Module
 
 
+_FLAGS = {"width": "width", "depth": "depth", "epochs": "epochs", "patience": "patience",
+          "min_gain": "min-gain", "lr_schedule": "schedule", "identity_range": "identity-range"}
+"""TrainConfig fields and the ``train`` options that set them, for the card's command."""
+
+
 def train(task_name: str, config: TrainConfig, out_dir: Path | None = None,
           progress: bool = True) -> Trained:
     """Train one region's encoder, export ``<region>.onnx``, its int8 copy
@@ -178,7 +183,8 @@ def train(task_name: str, config: TrainConfig, out_dir: Path | None = None,
     torch.manual_seed(config.seed)
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
     t0 = time.perf_counter()
-    x, y = make_data(task, config.samples, config.seed, variant=config.variant)
+    x, y = make_data(task, config.samples, config.seed,
+                     SampleConfig(identity_range=config.identity_range), variant=config.variant)
     held = SampleConfig(noise=(HELD_OUT_NOISE, HELD_OUT_NOISE))
     xv, yv = make_data(task, config.held_out, config.seed + HELD_OUT_SEED_OFFSET, held,
                        variant=config.variant)
@@ -190,6 +196,8 @@ def train(task_name: str, config: TrainConfig, out_dir: Path | None = None,
     model = Encoder(task.n_inputs, len(task.channels), config.width, config.depth,
                     config.dropout, config.dropout_layers).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
+    schedule = (torch.optim.lr_scheduler.CosineAnnealingLR(opt, config.epochs)
+                if config.lr_schedule == "cosine" else None)
     loss_fn = nn.MSELoss()
     best, best_state, stale, history = float("inf"), None, 0, []
     deadline = t0 + 60 * config.max_minutes
@@ -215,7 +223,9 @@ def train(task_name: str, config: TrainConfig, out_dir: Path | None = None,
         if progress:
             tqdm.write(f"{task_name} epoch {epoch + 1}: train {total / n:.4f}  "
                        f"held-out {val:.4f}")
-        if val < best * 0.99:
+        if schedule is not None:
+            schedule.step()
+        if val < best * (1.0 - config.min_gain):
             best, stale = val, 0
             best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
         else:
@@ -258,12 +268,13 @@ def train(task_name: str, config: TrainConfig, out_dir: Path | None = None,
                          "skip_every": 3, "grouped_outputs": True,
                          "parameters": sum(p.numel() for p in model.parameters())},
         "training": {**{k: v for k, v in asdict(config).items()
-                        if k in ("lr", "batch", "epochs", "patience")},
+                        if k in ("lr", "batch", "epochs", "patience", "min_gain",
+                                 "lr_schedule", "identity_range")},
                      "device": str(device), "history": history,
                      "data_seconds": round(t_data, 1)},
         "train_seconds": round(train_seconds, 1),
         "command": f"mocapnet-total train --region {task_name} --samples {config.samples}"
-                   + "".join(f" --{k} {getattr(config, k)}" for k in ("width", "depth")
+                   + "".join(f" --{flag} {getattr(config, k)}" for k, flag in _FLAGS.items()
                              if getattr(config, k) != getattr(TrainConfig(), k)),
     }
     if out_dir is not None:

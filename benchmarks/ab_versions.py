@@ -1,0 +1,102 @@
+"""One frame's cost of older commits against the working tree, in one process.
+
+This VM's speed drifts by up to 2× between runs, and between processes, so timing two
+versions in separate runs measures the machine as much as the code. Here every version
+runs in the same process, frame by frame in turn on the same landmarks: each commit's
+``mocapnet_total`` is exported (``git archive``) into a temporary folder under another
+package name, and ``FaceCapture.process`` of each version (and configuration) is timed
+on each frame before the next frame is given to any, so a drift hits all of them alike.
+
+    python benchmarks/ab_versions.py a20ac9c 979f58f [--networks-alone] [--rounds 4]
+
+Each REV's default ``FaceCapture()`` is timed, then the working tree's; with
+``--networks-alone`` also ``person=False, expression_fit=False`` of the working tree and
+of the last REV. Clips: a synthetic video of one person turning their head (600 frames)
+and the shipped ``single_face`` landmarks (near still: nothing is learnt). Prints p50 and
+mean per frame, and each p50 over the first REV's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import re
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from io import BytesIO
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def export(rev: str, into: Path) -> str:
+    """``mocapnet_total`` of ``rev`` as the package ``mt_<rev>`` under ``into``."""
+    name = "mt_" + re.sub(r"\W", "_", rev)
+    blob = subprocess.run(["git", "-C", str(REPO), "archive", rev, "mocapnet_total"],
+                          check=True, capture_output=True).stdout
+    with tarfile.open(fileobj=BytesIO(blob)) as tar:
+        tar.extractall(into / "_x", filter="data")
+    (into / "_x" / "mocapnet_total").rename(into / name)
+    for py in (into / name).rglob("*.py"):
+        py.write_text(re.sub(r"\bmocapnet_total\b", name, py.read_text()))
+    return name
+
+
+def clips() -> dict[str, tuple[np.ndarray, list[float], tuple[float, float]]]:
+    from mocapnet_total.camera import default_camera
+    from mocapnet_total.evaluate.bench import SIZE
+    from mocapnet_total.evaluate.real import load_real_set, sample_inputs
+    from mocapnet_total.face.sampling import VIDEO_CAMERA, synthetic_video
+
+    v = synthetic_video(np.random.default_rng(7), 600, noise=0.01)
+    out = {"a synthetic video, turning": (v.points, list(map(float, VIDEO_CAMERA)), SIZE)}
+    rs = load_real_set(next(p for p in sample_inputs() if p.name.startswith("single_face")))
+    cam = default_camera(rs.sequence.image_size)
+    out["single_face (near still)"] = (rs.sequence.face, [cam.fx, cam.fy, cam.cx, cam.cy],
+                                       rs.sequence.image_size)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("revs", nargs="+", metavar="REV")
+    ap.add_argument("--networks-alone", action="store_true")
+    ap.add_argument("--rounds", type=int, default=4)
+    args = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="ab_versions_"))
+    sys.path.insert(0, str(tmp))
+    capture = {rev: importlib.import_module(f"{export(rev, tmp)}.face.capture")
+               for rev in args.revs}
+    capture["working tree"] = importlib.import_module("mocapnet_total.face.capture")
+    alone = {"person": False, "expression_fit": False}
+    for clip, (pts, cam, size) in clips().items():
+        caps = {f"{rev}, default": mod.FaceCapture() for rev, mod in capture.items()}
+        if args.networks_alone:
+            for rev in (args.revs[-1], "working tree"):
+                caps[f"{rev}, networks alone"] = capture[rev].FaceCapture(**alone)
+        times: dict[str, list[float]] = {k: [] for k in caps}
+        frames = min(len(pts), 600)
+        for _ in range(args.rounds):
+            for fc in caps.values():
+                fc.reset()
+            for i in range(frames):
+                for k, fc in caps.items():
+                    t = time.perf_counter()
+                    fc.process(pts[i], size, cam, i / 30.0)
+                    times[k].append(time.perf_counter() - t)
+        base = float(np.median(times[f"{args.revs[0]}, default"]))
+        print(f"\n{clip}: {frames} frames × {args.rounds}, one thread, interleaved frame by "
+              f"frame\n\n| version | p50 (ms) | mean (ms) | p50 / {args.revs[0]}'s default |"
+              "\n|---|---|---|---|")
+        for k, v in times.items():
+            print(f"| {k} | {np.median(v) * 1e3:.3f} | {np.mean(v) * 1e3:.3f} | "
+                  f"{np.median(v) / base:.2f} |")
+
+
+if __name__ == "__main__":
+    main()
