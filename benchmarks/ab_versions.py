@@ -37,8 +37,11 @@ REPO = Path(__file__).resolve().parents[1]
 def export(rev: str, into: Path) -> str:
     """``mocapnet_total`` of ``rev`` as the package ``mt_<rev>`` under ``into``."""
     name = "mt_" + re.sub(r"\W", "_", rev)
-    blob = subprocess.run(["git", "-C", str(REPO), "archive", rev, "mocapnet_total"],
-                          check=True, capture_output=True).stdout
+    done = subprocess.run(["git", "-C", str(REPO), "archive", rev, "mocapnet_total"],
+                          capture_output=True)
+    if done.returncode:
+        raise SystemExit(f"{rev}: git archive failed: {done.stderr.decode().strip()}")
+    blob = done.stdout
     with tarfile.open(fileobj=BytesIO(blob)) as tar:
         tar.extractall(into / "_x", filter="data")
     (into / "_x" / "mocapnet_total").rename(into / name)

@@ -3,7 +3,8 @@
 The library entry point that body trackers and the CLI call. Per frame: occlusion per
 region (confidence < 0.4, ``landmarks.OCCLUSION_THRESHOLD``; a region with more than
 15 % of its inputs missing is not run), the eNSRM descriptors of all regions in one
-pass, one onnxruntime call per model for the whole batch (the left eye runs the
+pass (the eyes and mouth a second, once the person's face is taken out of their
+landmarks), one onnxruntime call per model for the whole batch (the left eye runs the
 right-eye model on the mirrored face; int8 or float32 weights, face/quantize.py), then the
 hold / neutral policy for regions that did not run, optional "eyes move together", the
 head's translation by least squares, gaze vectors, and BVH channels for the default
