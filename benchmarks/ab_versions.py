@@ -7,13 +7,15 @@ runs in the same process, frame by frame in turn on the same landmarks: each com
 package name, and ``FaceCapture.process`` of each version (and configuration) is timed
 on each frame before the next frame is given to any, so a drift hits all of them alike.
 
-    python benchmarks/ab_versions.py a20ac9c 979f58f [--networks-alone] [--rounds 4]
+    python benchmarks/ab_versions.py a20ac9c 979f58f [--networks-alone] [--rounds 4] [--batch]
 
 Each REV's default ``FaceCapture()`` is timed, then the working tree's; with
 ``--networks-alone`` also ``person=False, expression_fit=False`` of the working tree and
 of the last REV. Clips: a synthetic video of one person turning their head (600 frames)
 and the shipped ``single_face`` landmarks (near still: nothing is learnt). Prints p50 and
-mean per frame, and each p50 over the first REV's.
+mean per frame, and each p50 over the first REV's. ``--batch`` adds each version's
+``process_batch`` of the whole clip on 2 threads, the versions in turn each round: the
+best frames/s, and over the first REV's.
 """
 
 from __future__ import annotations
@@ -70,6 +72,7 @@ def main() -> None:
     ap.add_argument("revs", nargs="+", metavar="REV")
     ap.add_argument("--networks-alone", action="store_true")
     ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--batch", action="store_true", help="also process_batch, 2 threads")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="ab_versions_"))
     sys.path.insert(0, str(tmp))
@@ -99,6 +102,28 @@ def main() -> None:
         for k, v in times.items():
             print(f"| {k} | {np.median(v) * 1e3:.3f} | {np.mean(v) * 1e3:.3f} | "
                   f"{np.median(v) / base:.2f} |")
+        if args.batch:
+            batch_rates(capture, caps, pts, cam, size, args)
+
+
+def batch_rates(capture: dict, caps: dict, pts: np.ndarray, cam: list[float],
+                size: tuple[float, float], args: argparse.Namespace) -> None:
+    """Each configuration's ``process_batch`` of the clip, in turn, ``rounds`` times."""
+    alone = {"person": False, "expression_fit": False}
+    batches = {k: capture[k.rsplit(", ", 1)[0]].FaceCapture(
+        threads=2, **(alone if k.endswith("networks alone") else {})) for k in caps}
+    fps: dict[str, list[float]] = {k: [] for k in batches}
+    for _ in range(args.rounds):
+        for k, fc in batches.items():
+            fc.reset()
+            t = time.perf_counter()
+            fc.process_batch(pts, size, cam)
+            fps[k].append(len(pts) / (time.perf_counter() - t))
+    base = max(fps[f"{args.revs[0]}, default"])
+    print(f"\n| version | process_batch, 2 threads: best of {args.rounds} (frames/s) | "
+          f"over {args.revs[0]}'s default |\n|---|---|---|")
+    for k, v in fps.items():
+        print(f"| {k} | {max(v):,.0f} | {max(v) / base:.2f} |")
 
 
 if __name__ == "__main__":

@@ -129,13 +129,15 @@ def test_the_physical_limit_is_the_networks_arithmetic_at_matmul_speed(report: d
     from mocapnet_total.face.ensemble import model_dir
 
     lim = report["physical_limit"]
-    macs = 0
+    macs, hidden = 0, set()
     for region, calls in bench.NETWORK_CALLS_PER_FRAME.items():
         graph = onnx.load(str(model_dir() / f"{region}.onnx")).graph
         weights = {t.name: numpy_helper.to_array(t) for t in graph.initializer}
-        macs += calls * sum(weights[n.input[1]].size for n in graph.node
-                            if n.op_type == "Gemm")
+        gemms = [weights[n.input[1]] for n in graph.node if n.op_type == "Gemm"]
+        macs += calls * sum(w.size for w in gemms)
+        hidden |= {w.shape[0] for w in gemms if w.shape[0] == w.shape[1]}
     assert macs <= lim["multiply_adds_per_frame"] <= 1.01 * macs
+    assert lim["width"] == max(hidden)  # the matmul is timed at the layers' own shape
     assert _positive(lim["gflops_one_thread"], lim["gflops_all_threads"])
     assert lim["floor_ms_one_frame"] == pytest.approx(
         2 * lim["multiply_adds_per_frame"] / lim["gflops_one_thread"] / 1e6)

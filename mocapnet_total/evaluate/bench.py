@@ -262,12 +262,15 @@ def traced_peak_mb(fn: Callable[[], object]) -> float:
 NETWORK_CALLS_PER_FRAME = {"reye": 2, "mouth": 1, "head": 1}  # the left eye runs reye too
 
 
+def _architectures() -> dict[str, dict]:
+    return {r: json.loads((model_dir() / f"{r}.json").read_text())["architecture"]
+            for r in TASKS}
+
+
 def multiply_adds_per_frame() -> int:
     """Multiply-adds of the shipped networks for one frame: each card's parameter count
     (dense weights, plus their biases: under 1 % more) times its calls per frame."""
-    cards = {r: json.loads((model_dir() / f"{r}.json").read_text()) for r in TASKS}
-    return sum(cards[r]["architecture"]["parameters"] * n
-               for r, n in NETWORK_CALLS_PER_FRAME.items())
+    return sum(_architectures()[r]["parameters"] * n for r, n in NETWORK_CALLS_PER_FRAME.items())
 
 
 def matmul_gflops(threads: int, rows: int = 4096, width: int = 256, repeat: int = 5) -> float:
@@ -292,10 +295,12 @@ def _timed(fn: Callable[[], object]) -> float:
 
 def physical_limit(threads: int) -> dict:
     """What the networks' arithmetic alone would allow here: frames/s if every frame were
-    only its multiply-adds at numpy's matmul speed (one thread, and ``threads``)."""
+    only its multiply-adds at numpy's matmul speed (one thread, and ``threads``), timed
+    at the widest layer's own shape: BLAS runs a narrow layer at fewer GFLOP/s."""
     macs = multiply_adds_per_frame()
-    one, all_ = matmul_gflops(1), matmul_gflops(threads)
-    return {"multiply_adds_per_frame": macs, "gflops_one_thread": one,
+    width = max(int(a["width"]) for a in _architectures().values())
+    one, all_ = matmul_gflops(1, width=width), matmul_gflops(threads, width=width)
+    return {"multiply_adds_per_frame": macs, "width": width, "gflops_one_thread": one,
             "gflops_all_threads": all_, "threads": threads,
             "floor_ms_one_frame": 2.0 * macs / (one * 1e9) * 1e3,
             "ceiling_fps_all_threads": all_ * 1e9 / (2.0 * macs)}
@@ -576,7 +581,8 @@ def markdown(r: dict) -> str:
                  "| value |", "|---|---|",
                  f"| multiply-adds per frame (both eyes, mouth, head) | "
                  f"{lim['multiply_adds_per_frame'] / 1e6:.2f} M |",
-                 f"| float32 matmul, 1 thread / {lim['threads']} threads (GFLOP/s) | "
+                 f"| float32 matmul of the networks' width ({lim.get('width', 256)}), 1 "
+                 f"thread / {lim['threads']} threads (GFLOP/s) | "
                  f"{lim['gflops_one_thread']:.1f} / {lim['gflops_all_threads']:.1f} |",
                  f"| one frame at that speed, 1 thread (ms) | {lim['floor_ms_one_frame']:.3f} |",
                  f"| FaceCapture.process p50 (default precision) / that floor | "
