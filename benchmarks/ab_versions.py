@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
+ALONE = {"person": False, "expression_fit": False}  # the networks alone
 
 
 def export(rev: str, into: Path) -> str:
@@ -79,12 +80,11 @@ def main() -> None:
     capture = {rev: importlib.import_module(f"{export(rev, tmp)}.face.capture")
                for rev in args.revs}
     capture["working tree"] = importlib.import_module("mocapnet_total.face.capture")
-    alone = {"person": False, "expression_fit": False}
     for clip, (pts, cam, size) in clips().items():
         caps = {f"{rev}, default": mod.FaceCapture() for rev, mod in capture.items()}
         if args.networks_alone:
             for rev in (args.revs[-1], "working tree"):
-                caps[f"{rev}, networks alone"] = capture[rev].FaceCapture(**alone)
+                caps[f"{rev}, networks alone"] = capture[rev].FaceCapture(**ALONE)
         times: dict[str, list[float]] = {k: [] for k in caps}
         frames = min(len(pts), 600)
         for _ in range(args.rounds):
@@ -109,9 +109,8 @@ def main() -> None:
 def batch_rates(capture: dict, caps: dict, pts: np.ndarray, cam: list[float],
                 size: tuple[float, float], args: argparse.Namespace) -> None:
     """Each configuration's ``process_batch`` of the clip, in turn, ``rounds`` times."""
-    alone = {"person": False, "expression_fit": False}
     batches = {k: capture[k.rsplit(", ", 1)[0]].FaceCapture(
-        threads=2, **(alone if k.endswith("networks alone") else {})) for k in caps}
+        threads=2, **(ALONE if k.endswith("networks alone") else {})) for k in caps}
     fps: dict[str, list[float]] = {k: [] for k in batches}
     for _ in range(args.rounds):
         for k, fc in batches.items():
