@@ -581,7 +581,7 @@ def markdown(r: dict) -> str:
                  "| value |", "|---|---|",
                  f"| multiply-adds per frame (both eyes, mouth, head) | "
                  f"{lim['multiply_adds_per_frame'] / 1e6:.2f} M |",
-                 f"| float32 matmul of the networks' width ({lim.get('width', 256)}), 1 "
+                 f"| float32 matmul of the networks' width ({lim['width']}), 1 "
                  f"thread / {lim['threads']} threads (GFLOP/s) | "
                  f"{lim['gflops_one_thread']:.1f} / {lim['gflops_all_threads']:.1f} |",
                  f"| one frame at that speed, 1 thread (ms) | {lim['floor_ms_one_frame']:.3f} |",
