@@ -8,6 +8,7 @@ package name, and ``FaceCapture.process`` of each version (and configuration) is
 on each frame before the next frame is given to any, so a drift hits all of them alike.
 
     python benchmarks/ab_versions.py a20ac9c 979f58f [--networks-alone] [--rounds 4] [--batch]
+        [--same-bits]
 
 Each REV's default ``FaceCapture()`` is timed, then the working tree's; with
 ``--networks-alone`` also ``person=False, expression_fit=False`` of the working tree and
@@ -15,7 +16,9 @@ of the last REV. Clips: a synthetic video of one person turning their head (600 
 and the shipped ``single_face`` landmarks (near still: nothing is learnt). Prints p50 and
 mean per frame, and each p50 over the first REV's. ``--batch`` adds each version's
 ``process_batch`` of the whole clip on 2 threads, the versions in turn each round: the
-best frames/s, and over the first REV's.
+best frames/s, and over the first REV's. ``--same-bits`` compares every output of the
+last round (each frame's result and, with ``--batch``, each batch) with the working tree's
+of the same configuration and prints, per field, "same bits" or the largest difference.
 """
 
 from __future__ import annotations
@@ -74,6 +77,8 @@ def main() -> None:
     ap.add_argument("--networks-alone", action="store_true")
     ap.add_argument("--rounds", type=int, default=4)
     ap.add_argument("--batch", action="store_true", help="also process_batch, 2 threads")
+    ap.add_argument("--same-bits", action="store_true",
+                    help="compare each version's outputs with the working tree's")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="ab_versions_"))
     sys.path.insert(0, str(tmp))
@@ -87,13 +92,15 @@ def main() -> None:
                 caps[f"{rev}, networks alone"] = capture[rev].FaceCapture(**ALONE)
         times: dict[str, list[float]] = {k: [] for k in caps}
         frames = min(len(pts), 600)
+        last: dict[str, list] = {k: [] for k in caps}
         for _ in range(args.rounds):
-            for fc in caps.values():
+            for k, fc in caps.items():
                 fc.reset()
+                last[k] = []
             for i in range(frames):
                 for k, fc in caps.items():
                     t = time.perf_counter()
-                    fc.process(pts[i], size, cam, i / 30.0)
+                    last[k].append(fc.process(pts[i], size, cam, i / 30.0))
                     times[k].append(time.perf_counter() - t)
         base = float(np.median(times[f"{args.revs[0]}, default"]))
         print(f"\n{clip}: {frames} frames × {args.rounds}, one thread, interleaved frame by "
@@ -102,27 +109,82 @@ def main() -> None:
         for k, v in times.items():
             print(f"| {k} | {np.median(v) * 1e3:.3f} | {np.mean(v) * 1e3:.3f} | "
                   f"{np.median(v) / base:.2f} |")
+        if args.same_bits:
+            same_bits(clip + ", frame by frame", {k: [frame_fields(r) for r in v]
+                                                  for k, v in last.items()})
         if args.batch:
-            batch_rates(capture, caps, pts, cam, size, args)
+            batches = batch_rates(capture, caps, pts, cam, size, args)
+            if args.same_bits:
+                same_bits(clip + ", process_batch", {k: [batch_fields(b)]
+                                                     for k, b in batches.items()})
+
+
+def frame_fields(r: object) -> dict[str, np.ndarray]:
+    """A FaceResult's numbers and labels as arrays, by field."""
+    return {"channels": np.array(list(r.channels.values())), "channel names":
+            np.array(list(r.channels)), "head_rotation": r.head_rotation,
+            "head_translation": r.head_translation, "gaze": np.stack(list(r.gaze.values())),
+            "regions": np.array(list(r.regions.values())), "identity": r.identity,
+            "identity_keyframes": np.array(r.identity_keyframes)}
+
+
+def batch_fields(b: object) -> dict[str, np.ndarray]:
+    """A FaceBatch's arrays, by field."""
+    out = {"values": b.values, "head_rotation": b.head_rotation,
+           "head_translation": b.head_translation, "identity": b.identity,
+           "identity_keyframes": b.identity_keyframes}
+    out.update({f"gaze {k}": v for k, v in b.gaze.items()})
+    out.update({f"regions {k}": v for k, v in b.regions.items()})
+    out.update({f"descriptor {k}": v for k, v in b.descriptors.items()})
+    return out
+
+
+def same_bits(title: str, outputs: dict[str, list[dict[str, np.ndarray]]]) -> None:
+    """Each version's outputs against the working tree's of the same configuration."""
+    print(f"\n{title}: outputs against the working tree's")
+    for k, runs in outputs.items():
+        rev, config = k.rsplit(", ", 1)
+        ref = outputs.get(f"working tree, {config}")
+        if rev == "working tree" or ref is None:
+            continue
+        worst: dict[str, float | str] = {}
+        for mine, theirs in zip(runs, ref, strict=True):
+            for field, a in mine.items():
+                b = theirs[field]
+                if a.shape != b.shape:
+                    worst[field] = f"shape {a.shape} against {b.shape}"
+                elif a.dtype.kind in "US":
+                    if not np.array_equal(a, b):
+                        worst[field] = "labels differ"
+                elif not np.array_equal(a, b, equal_nan=True):
+                    d = float(np.nanmax(np.abs(a.astype(float) - b.astype(float))))
+                    old = worst.get(field, 0.0)
+                    worst[field] = max(d, old) if isinstance(old, float) else old
+        verdict = ", ".join(f"{f}: {v if isinstance(v, str) else f'{v:.3g}'}"
+                            for f, v in worst.items()) or "same bits in every field"
+        print(f"- {k}: {verdict}")
 
 
 def batch_rates(capture: dict, caps: dict, pts: np.ndarray, cam: list[float],
-                size: tuple[float, float], args: argparse.Namespace) -> None:
-    """Each configuration's ``process_batch`` of the clip, in turn, ``rounds`` times."""
+                size: tuple[float, float], args: argparse.Namespace) -> dict:
+    """Each configuration's ``process_batch`` of the clip, in turn, ``rounds`` times;
+    the last round's batches."""
     batches = {k: capture[k.rsplit(", ", 1)[0]].FaceCapture(
         threads=2, **(ALONE if k.endswith("networks alone") else {})) for k in caps}
     fps: dict[str, list[float]] = {k: [] for k in batches}
+    last = {}
     for _ in range(args.rounds):
         for k, fc in batches.items():
             fc.reset()
             t = time.perf_counter()
-            fc.process_batch(pts, size, cam)
+            last[k] = fc.process_batch(pts, size, cam)
             fps[k].append(len(pts) / (time.perf_counter() - t))
     base = max(fps[f"{args.revs[0]}, default"])
     print(f"\n| version | process_batch, 2 threads: best of {args.rounds} (frames/s) | "
           f"over {args.revs[0]}'s default |\n|---|---|---|")
     for k, v in fps.items():
         print(f"| {k} | {max(v):,.0f} | {max(v) / base:.2f} |")
+    return last
 
 
 if __name__ == "__main__":

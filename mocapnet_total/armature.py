@@ -16,7 +16,7 @@ import difflib
 import json
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
-from functools import cache
+from functools import cache, lru_cache
 from importlib import resources
 from typing import Any
 
@@ -94,10 +94,37 @@ def euler_to_matrix(degrees: ArrayLike, order: str) -> NDArray[np.float64]:
         raise ValueError(f"angles of shape {angles.shape} do not fit order {order!r}")
     if not order:
         return np.broadcast_to(np.eye(3), (*angles.shape[:-1], 3, 3)).copy()
-    out = axis_rotation(order[0], angles[..., 0])
-    for n, axis in enumerate(order[1:], start=1):
-        out = out @ axis_rotation(axis, angles[..., n])
+    # [0, 1, cos…, sin…, −sin…] once for every axis, then each axis's matrix as one
+    # gather of it (the same entries axis_rotation writes): a dozen numpy calls, not 30
+    a = len(order)
+    table = np.empty((*angles.shape[:-1], 2 + 3 * a))
+    table[..., :2] = (0.0, 1.0)
+    rad = np.deg2rad(angles)
+    np.cos(rad, out=table[..., 2:2 + a])
+    sin = np.sin(rad, out=table[..., 2 + a:2 + 2 * a])
+    np.negative(sin, out=table[..., 2 + 2 * a:])
+    gathers = _euler_gathers(order)
+    out = table[..., gathers[0]].reshape(*angles.shape[:-1], 3, 3)
+    for n in range(1, a):
+        out = out @ table[..., gathers[n]].reshape(*angles.shape[:-1], 3, 3)
     return out
+
+
+@lru_cache(maxsize=64)
+def _euler_gathers(order: str) -> tuple[np.ndarray, ...]:
+    """Per axis of ``order``: where each of its matrix's 9 entries (row-major) comes from
+    in :func:`euler_to_matrix`'s table [0, 1, cos…, sin…, −sin…]."""
+    a, out = len(order), []
+    for n, axis in enumerate(order):
+        i = _axis(axis)
+        j, k = (i + 1) % 3, (i + 2) % 3
+        src = np.zeros((3, 3), dtype=np.intp)
+        src[i, i] = 1
+        src[j, j] = src[k, k] = 2 + n
+        src[k, j] = 2 + a + n
+        src[j, k] = 2 + 2 * a + n
+        out.append(src.ravel())
+    return tuple(out)
 
 
 def matrix_to_euler(matrix: ArrayLike, order: str) -> NDArray[np.float64]:
@@ -119,10 +146,12 @@ def matrix_to_euler(matrix: ArrayLike, order: str) -> NDArray[np.float64]:
     first = np.arctan2(-sign * m[..., j, k], m[..., k, k])
     last = np.arctan2(-sign * m[..., i, j], m[..., i, i])
     locked = cos_mid < 1e-9
-    if np.any(locked):
+    if locked.any():
         first = np.where(locked, np.arctan2(sign * m[..., k, j], m[..., j, j]), first)
         last = np.where(locked, 0.0, last)
-    return np.rad2deg(np.stack([first, mid, last], axis=-1))
+    out = np.empty((*cos_mid.shape, 3))
+    out[..., 0], out[..., 1], out[..., 2] = first, mid, last
+    return np.rad2deg(out, out=out)
 
 
 def rotation_order(channels: Iterable[str]) -> str:

@@ -43,7 +43,8 @@ EPS = 1e-9
 def cross(a: Array, b: Array) -> Array:
     """np.cross for (..., 3) arrays, without its per-call axis bookkeeping (which costs
     more than the arithmetic on the small arrays the solver calls it with)."""
-    a, b = np.broadcast_arrays(a, b)
+    if a.shape != b.shape:
+        a, b = np.broadcast_arrays(a, b)
     out = np.empty(a.shape)
     out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
     out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]

@@ -1,5 +1,5 @@
-"""Stacks of small dense linear systems (a Gauss–Newton step per frame), solved at the
-cost of LAPACK alone.
+"""Stacks of small dense linear systems (a Gauss–Newton step per frame), solved (and small
+matrices decomposed) at the cost of LAPACK alone.
 
 ``np.linalg.solve`` spends about 5 µs a call on checks and on an error-state context
 before it reaches its LAPACK gufunc; a 6×6 system takes about 1 µs. At one frame a
@@ -16,10 +16,11 @@ import numpy as np
 
 try:
     from numpy.linalg._umath_linalg import solve as _gufunc
+    from numpy.linalg._umath_linalg import svd_s as _svd_gufunc
 except ImportError:  # pragma: no cover - every numpy this project supports has it
-    _gufunc = None
+    _gufunc = _svd_gufunc = None
 
-__all__ = ["solve"]
+__all__ = ["reduced_svd", "solve"]
 
 
 def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -28,3 +29,12 @@ def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if _gufunc is None:  # pragma: no cover
         return np.linalg.solve(a, b)
     return _gufunc(a, b, signature="dd->d")
+
+
+def reduced_svd(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """u, s, vt of float stacks ``a`` (..., M, N): ``np.linalg.svd(a,
+    full_matrices=False)``'s, bit for bit, without its ~6 µs of checks (the same gufunc),
+    for finite ``a`` (a NaN gives NaN where numpy raises ``LinAlgError``)."""
+    if _svd_gufunc is None:  # pragma: no cover
+        return tuple(np.linalg.svd(a, full_matrices=False))  # type: ignore[return-value]
+    return _svd_gufunc(a, signature="d->ddd")

@@ -95,6 +95,22 @@ def test_euler_to_matrix_multiplies_in_listed_order() -> None:
         euler_to_matrix([1.0, 2.0], "ZXY")
 
 
+@pytest.mark.parametrize("order", [*ORDERS, "Z", "XY", "YX"])
+def test_euler_to_matrix_is_the_product_of_axis_rotations_bit_for_bit(order: str) -> None:
+    """euler_to_matrix builds every axis's matrix from one table of sines and cosines
+    (fewer numpy calls for a live frame); each is axis_rotation's, entry for entry, and
+    so is their product, for any leading shape."""
+    rng = np.random.default_rng(5)
+    for shape in ((), (1,), (7,), (3, 4)):
+        angles = rng.uniform(-400.0, 400.0, (*shape, len(order)))
+        expected = axis_rotation(order[0], angles[..., 0])
+        for n, axis in enumerate(order[1:], start=1):
+            expected = expected @ axis_rotation(axis, angles[..., n])
+        got = euler_to_matrix(angles, order)
+        assert got.shape == (*shape, 3, 3)
+        assert got.tobytes() == expected.tobytes()
+
+
 @pytest.mark.parametrize("order", ORDERS)
 def test_matrix_to_euler_inverts_euler_to_matrix(order: str) -> None:
     rng = np.random.default_rng(1)

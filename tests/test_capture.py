@@ -69,6 +69,27 @@ def test_threads_and_batch_size_do_not_change_a_frame() -> None:
                                       threaded.descriptors[r][:5])
 
 
+def test_the_networks_alone_give_a_frame_the_same_translation_in_any_batch_split() -> None:
+    """A video with the networks alone (no person learnt): the translation's least
+    squares takes every frame at once when all have their rigid points, and by rows when
+    some do not; a frame gets the same bits either way and in any split (the points'
+    visibility arrives transposed from its gather: matrix products round by layout)."""
+    from mocapnet_total.face.sampling import VIDEO_CAMERA, synthetic_video
+
+    pts = synthetic_video(np.random.default_rng(7), 60, noise=0.01).points
+    for nose in (True, False):
+        if not nose:
+            pts[40:43, 27:36, 2] = 0.0  # three frames without a nose: held translations
+        whole = FaceCapture(person=False, expression_fit=False).process_batch(
+            pts, SIZE, VIDEO_CAMERA)
+        split = FaceCapture(person=False, expression_fit=False)
+        parts = [split.process_batch(pts[a:b], SIZE, VIDEO_CAMERA)
+                 for a, b in ((0, 1), (1, 2), (2, 39), *((i, i + 1) for i in range(39, 60)))]
+        for field in ("head_translation", "values"):
+            np.testing.assert_array_equal(np.concatenate([getattr(b, field) for b in parts]),
+                                          getattr(whole, field))
+
+
 def test_frontal_face_looking_at_the_camera(fc: FaceCapture) -> None:
     cfg = SampleConfig(yaw=(0, 0), pitch=(0, 0), roll=(0, 0), identity_range=0.0,
                        channel_scale=0.0, noise=(0, 0), point_dropout=0.0,

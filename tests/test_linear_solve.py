@@ -1,10 +1,11 @@
-"""linear_solve: numpy's LAPACK solve without its wrapper, checked against numpy itself."""
+"""linear_solve: numpy's LAPACK solve and SVD without their wrappers, checked against
+numpy itself."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from mocapnet_total.linear_solve import solve
+from mocapnet_total.linear_solve import reduced_svd, solve
 
 
 def test_stacked_solves_give_numpys_bits_whatever_the_stack() -> None:
@@ -20,3 +21,16 @@ def test_stacked_solves_give_numpys_bits_whatever_the_stack() -> None:
         np.testing.assert_array_equal(x, np.linalg.solve(a, b))
         np.testing.assert_array_equal(solve(a[7:8], b[7:8])[0], x[7])
         np.testing.assert_allclose(np.einsum("nij,njk->nik", a, x), b, atol=1e-9)
+
+
+def test_reduced_svd_gives_numpys_bits() -> None:
+    """The nose's closed-form pose takes the polar factor of a 2×3 affine per frame:
+    reduced_svd is np.linalg.svd(full_matrices=False) without its checks, the same bits
+    for a stack and for each matrix alone."""
+    rng = np.random.default_rng(3)
+    for shape in ((1, 2, 3), (40, 2, 3), (9, 3, 3)):
+        a = rng.normal(size=shape)
+        mine, numpys = reduced_svd(a), np.linalg.svd(a, full_matrices=False)
+        for got, want in zip(mine, numpys, strict=True):
+            assert got.tobytes() == want.tobytes()
+        assert reduced_svd(a[-1:])[2].tobytes() == mine[2][-1:].tobytes()

@@ -171,3 +171,23 @@ def test_auto_takes_int8_only_where_the_cpu_has_an_int8_dot_product() -> None:
     assert all(m.precision == here for m in fc.models.values())
     asked = FaceCapture(precision="int8")
     assert asked.precision == "int8" and asked.precision_reason == "int8: asked for"
+
+
+@pytest.mark.parametrize("precision", ["fp32", "int8"])
+def test_bound_small_predictions_give_the_graphs_bits(precision: str) -> None:
+    """One or two rows (a live frame) run through an I/O binding on reused buffers: the
+    same bits as onnxruntime's run, a fresh array each time (the buffer is not handed
+    out), and with the buffers busy (another thread) the plain run stands in."""
+    model = load_region("reye", precision=precision)
+    rng = np.random.default_rng(8)
+    rows = rng.uniform(-1.0, 1.0, (6, TASKS["reye"].region.size ** 2))
+    want = model.session.run(None, {"ensrm": rows.astype(np.float32)})[0]
+    first = model.predict(rows[:1])
+    for n in (1, 2, 1, 2):
+        for start in (0, 3):
+            got = model.predict(rows[start:start + n])
+            assert got.dtype == np.float32
+            assert got.tobytes() == want[start:start + n].tobytes()
+    assert first.tobytes() == want[:1].tobytes()  # not overwritten by later calls
+    with model._lock:  # busy: the unbound path
+        assert model.predict(rows[4:5]).tobytes() == want[4:5].tobytes()

@@ -290,7 +290,7 @@ class FaceCapture:
         cam = _camera(camera, image_size)
         intr = np.repeat(cam.as_array()[None], n, axis=0)
         values = np.zeros((n, len(self.channel_names)))
-        status = {r: np.full(n, "ok", dtype="<U7") for r in REGIONS}
+        status = dict(zip(REGIONS, np.full((len(REGIONS), n), "ok", dtype="<U7"), strict=True))
         descriptors = {}
         pool = self._pool if n >= _PARALLEL_MIN_FRAMES else None
         pipelined = pool is not None
@@ -546,12 +546,15 @@ class FaceCapture:
         visible = sub[..., 2] >= self.threshold
         pixels = np.where(visible[..., None], sub[..., :2], 0.0)
         enough = visible.sum(axis=1) >= 4
-        t = np.empty((len(pts), 3))
-        for seg, shape in pose.segments:
-            rows = np.flatnonzero(enough[seg]) + seg.start
-            if len(rows):
-                t[rows] = solve_translation(shape[pose.rigid], pixels[rows], visible[rows],
-                                            rotation[rows], intr[rows])
+        if len(pose.segments) == 1 and enough.all():  # one shape, every frame: no selection
+            t = solve_translation(pose.segments[0][1][pose.rigid], pixels, visible, rotation, intr)
+        else:
+            t = np.empty((len(pts), 3))
+            for seg, shape in pose.segments:
+                rows = np.flatnonzero(enough[seg]) + seg.start
+                if len(rows):
+                    t[rows] = solve_translation(shape[pose.rigid], pixels[rows], visible[rows],
+                                                rotation[rows], intr[rows])
         last = DEFAULT_TRANSLATION if self._last_translation is None else self._last_translation
         for i in np.flatnonzero(~enough):  # no face: keep the previous position
             t[i] = t[i - 1] if i > 0 else last
@@ -566,8 +569,7 @@ def _joined_outputs(pieces: Sequence[_RegionOutputs]) -> _RegionOutputs:
             for r in pieces[0]}
 
 
-def _camera(camera: Camera | Sequence[float] | None, image_size: tuple[float, float]
-            ) -> Camera:
+def _camera(camera: Camera | Sequence[float] | None, image_size: tuple[float, float]) -> Camera:
     if camera is None:
         return default_camera(image_size)
     if isinstance(camera, Camera):

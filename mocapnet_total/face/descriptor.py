@@ -153,27 +153,30 @@ class _Plan:
 
     src: np.ndarray          # (M,) point indices the parts read (mirrored: MIRROR[·])
     flip: np.ndarray | None  # (2, M): −1 on x of mirrored parts' sources (None: none)
-    dep: np.ndarray          # (M, K) float32: entry k depends on source m
-    inputs: np.ndarray       # (M, R): 1 where the source is one of its region's inputs
+    counts: np.ndarray       # (M, K + 2R): occluded sources → per entry, its sources;
+                             # per part, its required points, then its inputs (counts)
     n_inputs: np.ndarray     # (R,)
-    required: np.ndarray     # (M, R) float32: 1 where the source is required
-    build: np.ndarray        # (M, K): entries as weighted sums of sources (1, or ½ + ½),
-                             # less the root (each part's root becomes its origin)
+    linear: np.ndarray       # (M, S + R + K): sources → scale segments' b − a, alignment
+                             # vectors (target − origin), entries as weighted sums of
+                             # sources (1, or ½ + ½) less their part's root (its origin)
     shift: np.ndarray        # (2, K): offsets of virtual entries, in scale units
     part_of: np.ndarray      # (K,) which part each entry belongs to
     pair_i: np.ndarray       # (P,) upper-triangle pairs i < j within each part
     pair_j: np.ndarray
     layout: np.ndarray       # (ΣK_r²,) where entry (i, j) comes from in [pairs, diagonal]
-    layout_dual: np.ndarray  # (ΣK_r²,) the same over [pairs, diagonal, dual pairs]
+    layout_dual: np.ndarray  # (ΣK_r²,) the same over [pairs, dual pairs, diagonal]
     sizes: tuple[int, ...]   # K_r per part
     root_m: np.ndarray       # (K,) source index of each entry's part's root
     align_o: np.ndarray      # (R,) source index of the alignment origin (0: none)
     align_t: np.ndarray      # (R,) and target
     has_align: np.ndarray    # (R,) bool
-    align_vec: np.ndarray    # (M, R): target − origin of each part's alignment vector
+    no_align: np.ndarray     # (R,) bool: ~has_align
     align_dir: np.ndarray    # (2, R): where it must point (unit; x axis where none)
-    scale_vec: np.ndarray    # (M, S): b − a of each scale segment
+    per_entry: np.ndarray    # (3K,) [cos, sin, scale] of parts (n, 3R) → of entries
+    n_segments: int          # S
     scale_mean: np.ndarray   # (S, R): 1/S_r on part r's segments
+    pair_b: np.ndarray       # (2P,) the pairs' b then a over the (n, 2K) entries, x then
+    pair_a: np.ndarray       # y: b − a is (dx, dy) of every pair
 
 
 _PLANS: dict[tuple[Part, ...], _Plan] = {}
@@ -273,12 +276,28 @@ def _build_plan(parts: tuple[Part, ...]) -> _Plan:
     return _Plan(
         src=np.asarray(src, dtype=np.intp),
         flip=None if (flips > 0).all() else np.stack([flips, np.ones(n_src)]),
-        dep=dep, inputs=inputs, n_inputs=inputs.sum(axis=0), required=required,
-        build=build, shift=shift, part_of=part_of, pair_i=pi, pair_j=pj,
+        counts=np.concatenate([dep, required, inputs], axis=1, dtype=np.float64),
+        n_inputs=inputs.sum(axis=0),
+        linear=np.concatenate([scale_vec, align_vec, build], axis=1),
+        shift=shift, part_of=part_of, pair_i=pi, pair_j=pj,
         layout=np.concatenate(lay),
-        layout_dual=np.concatenate(lay_dual), sizes=sizes, root_m=root_m,
-        align_o=align_o, align_t=align_t, has_align=has_align, align_vec=align_vec,
-        align_dir=align_dir, scale_vec=scale_vec, scale_mean=scale_mean)
+        layout_dual=_dual_first(np.concatenate(lay_dual), n_pairs, k_all),
+        sizes=sizes, root_m=root_m, align_o=align_o, align_t=align_t,
+        has_align=has_align, no_align=~has_align, align_dir=align_dir,
+        per_entry=np.concatenate([part_of, part_of + n_parts, part_of + 2 * n_parts]),
+        n_segments=len(segments), scale_mean=scale_mean,
+        pair_b=np.concatenate([pj, pj + k_all]), pair_a=np.concatenate([pi, pi + k_all]),
+)
+
+
+def _dual_first(layout: np.ndarray, n_pairs: int, k_all: int) -> np.ndarray:
+    """A layout over [pairs, diagonal, dual pairs] moved onto [pairs, dual pairs,
+    diagonal]: the orientations then lie end to end, as :func:`_block` computes them."""
+    out = layout.copy()
+    diagonal = (layout >= n_pairs) & (layout < n_pairs + k_all)
+    out[diagonal] += n_pairs
+    out[layout >= n_pairs + k_all] -= k_all
+    return out
 
 
 HORIZONTAL_TOL = 1e-6
@@ -299,7 +318,7 @@ def _orientation(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
     dx *= np.copysign(t(1.0), dy)
     np.abs(dy, out=dy)
     theta = np.arctan2(dx, dy, out=dx)                     # in [−π/2, π/2]
-    np.putmask(theta, theta < t(-np.pi / 2 + HORIZONTAL_TOL), t(np.pi / 2))
+    theta[theta < t(-np.pi / 2 + HORIZONTAL_TOL)] = t(np.pi / 2)
     theta *= t(2.0 / np.pi)
     return theta
 
@@ -308,50 +327,70 @@ def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal,
            variant: Variant = "paper") -> tuple[list[np.ndarray], np.ndarray, ...]:
     """eNSRM of one block of frames ``(n, 70, 3)``, every part of ``plan`` at once:
     the matrices (one (n, K_r, K_r) per part), then visible (n, K) and missing, aligned,
-    frame_ok (n, R)."""
+    frame_ok (n, R).
+
+    A single frame is bound by the number of numpy calls, so whatever is linear in the
+    coordinates is one product (``plan.linear``: its columns have at most two non-zero
+    terms, ±1 or ½, so each is exact and the same bits whatever stands beside it), the
+    occlusion counts another, and the pairs' differences one gather."""
     n = p.shape[0]
+    k_all, n_parts, n_seg = len(plan.part_of), len(plan.sizes), plan.n_segments
     raw = p[:, plan.src].transpose(0, 2, 1)                  # (n, 3, M): x, y, confidence
     xy = raw[:, :2] if plan.flip is None else raw[:, :2] * plan.flip
     # 1. occlusion of real points (confidence < threshold, or coordinates not finite)
-    vis_src = (raw[:, 2] >= threshold) & np.isfinite(xy).all(axis=1)
+    vis_src = (raw[:, 2] >= threshold) & np.logical_and.reduce(np.isfinite(xy), axis=1)
     xy = np.where(vis_src[:, None], xy, 0.0)
+    counts = (~vis_src).astype(np.float64) @ plan.counts     # occluded sources, exact
+    visible = counts[:, :k_all] == 0                         # all sources visible
+    lin = xy @ plan.linear                                   # (n, 2, S + R + K)
     # each part's unit of length: mean length of its scale segments
-    seg = xy @ plan.scale_vec                                # (n, 2, S)
-    scale = np.hypot(seg[:, 0], seg[:, 1]) @ plan.scale_mean  # (n, R)
+    scale = np.hypot(lin[:, 0, :n_seg], lin[:, 1, :n_seg]) @ plan.scale_mean  # (n, R)
     # 2. alignment: the rotation (cos, sin) turning each part's alignment vector u onto
     # its direction d (u = d, the identity, where it cannot be had)
-    v = xy @ plan.align_vec                                  # (n, 2, R)
+    v = lin[:, :, n_seg:n_seg + n_parts]                     # (n, 2, R)
     length = np.hypot(v[:, 0], v[:, 1])
     aligned = vis_src[:, plan.align_o] & vis_src[:, plan.align_t] & (length > 0) \
         & plan.has_align
     u = np.where(aligned[:, None], v / np.where(aligned, length, 1.0)[:, None],
                  plan.align_dir)
     dx, dy = plan.align_dir
-    per_entry = np.stack([u[:, 0] * dx + u[:, 1] * dy,       # cos = u · d
-                          u[:, 0] * dy - u[:, 1] * dx,       # sin = u × d
-                          scale], axis=1)[:, :, plan.part_of]  # (n, 3, K)
-    cos, sin, scale_k = per_entry[:, 0], per_entry[:, 1], per_entry[:, 2]
+    per_part = np.concatenate([u[:, 0] * dx + u[:, 1] * dy,  # cos = u · d
+                               u[:, 0] * dy - u[:, 1] * dx,  # sin = u × d
+                               scale], axis=1)[:, plan.per_entry]  # (n, 3K)
+    cos, sin, scale_k = per_part[:, :k_all], per_part[:, k_all:2 * k_all], per_part[:, 2 * k_all:]
     # 1b. entries (real, halfway, offset points) about the root, rotated, then offsets
-    # in scale units
-    e = xy @ plan.build                                      # (n, 2, K)
-    ex = cos * e[:, 0] - sin * e[:, 1] + scale_k * plan.shift[0]
-    ey = sin * e[:, 0] + cos * e[:, 1] + scale_k * plan.shift[1]
-    visible = (~vis_src).astype(np.float32) @ plan.dep == 0  # all sources visible
+    # in scale units, x then y side by side (2D arrays: broadcasting along a middle axis
+    # is several times slower in numpy)
+    e = n_seg + n_parts
+    ex_ey = np.empty((n, 2 * k_all))
+    ex, ey = ex_ey[:, :k_all], ex_ey[:, k_all:]
+    np.multiply(cos, lin[:, 0, e:], out=ex)
+    np.subtract(ex, sin * lin[:, 1, e:], out=ex)
+    np.add(ex, scale_k * plan.shift[0], out=ex)
+    np.multiply(sin, lin[:, 0, e:], out=ey)
+    np.add(ey, cos * lin[:, 1, e:], out=ey)
+    np.add(ey, scale_k * plan.shift[1], out=ey)
     # 3. off-diagonal orientations of the pairs i < j (a = row i, b = column j); "dual"
     # reads the pair turned by 90°, (dx, dy) → (dy, −dx), in the same call
-    pdx = (ex[:, plan.pair_j] - ex[:, plan.pair_i]).astype(np.float32)  # b − a
-    pdy = (ey[:, plan.pair_j] - ey[:, plan.pair_i]).astype(np.float32)
-    if variant == "dual":
-        val = _orientation(np.concatenate([pdx, pdy], axis=1),
-                           np.concatenate([pdy, -pdx], axis=1))
+    n_pairs = plan.pair_i.size
+    diff = ex_ey[:, plan.pair_b] - ex_ey[:, plan.pair_a]    # b − a: (n, 2P), x then y
+    if variant == "dual":  # atan2's arguments [dx, dy] and [dy, −dx], each contiguous
+        d = np.empty((2, n, 2 * n_pairs), dtype=np.float32)
+        d[0] = diff
+        d[1, :, :n_pairs] = d[0, :, n_pairs:]
+        np.negative(d[0, :, :n_pairs], out=d[1, :, n_pairs:])
     else:
-        val = _orientation(pdx, pdy)
+        d = np.empty((2, n, n_pairs), dtype=np.float32)
+        d[0], d[1] = diff[:, :n_pairs], diff[:, n_pairs:]
+    val = _orientation(d[0], d[1])
     # 5. pairs with an occluded entry → 0
     both = visible[:, plan.pair_i] & visible[:, plan.pair_j]
-    val *= np.concatenate([both, both], axis=1) if variant == "dual" else both
+    val[:, :n_pairs] *= both
+    if variant == "dual":
+        val[:, n_pairs:] *= both
     # 4. diagonal: distance of each entry from its root (the origin)
-    frame_ok = (((~vis_src).astype(np.float32) @ plan.required) == 0) \
-        & (scale > MIN_SCALE_PX) & (aligned | ~plan.has_align)
+    frame_ok = (counts[:, k_all:k_all + n_parts] == 0) & (scale > MIN_SCALE_PX) \
+        & (aligned | plan.no_align)
     dist = np.hypot(ex, ey)
     if diagonal == "scaled":
         good = frame_ok[:, plan.part_of] & visible
@@ -359,16 +398,14 @@ def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal,
         np.minimum(dist, MAX_DIAGONAL, out=dist)
     else:
         dist = np.where(visible & vis_src[:, plan.root_m], dist, 0.0)
-    # assemble the matrices: one gather from [pairs, diagonal (, dual pairs)]
-    n_pairs = plan.pair_i.size
-    full = np.concatenate([val[:, :n_pairs], dist.astype(np.float32), val[:, n_pairs:]],
-                          axis=1)
-    flat = np.take(full, plan.layout_dual if variant == "dual" else plan.layout, axis=1)
+    # assemble the matrices: one gather from [orientations, diagonal]
+    flat = np.take(np.concatenate([val, dist.astype(np.float32)], axis=1),
+                   plan.layout_dual if variant == "dual" else plan.layout, axis=1)
     matrices, start = [], 0
     for k in plan.sizes:
         matrices.append(flat[:, start:start + k * k].reshape(n, k, k))
         start += k * k
-    missing = (plan.n_inputs - vis_src @ plan.inputs) / plan.n_inputs
+    missing = counts[:, k_all + n_parts:] / plan.n_inputs
     return matrices, visible, missing, aligned, frame_ok
 
 

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+import threading
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Literal
@@ -35,6 +36,23 @@ Precision = Literal["int8", "fp32"]
 PRECISIONS = ("int8", "fp32")
 
 
+BOUND_ROWS = 2
+"""Up to this many rows (a single frame: both eyes are two), a prediction runs through
+an onnxruntime I/O binding on buffers bound once: ``run`` spends ~8 µs a call wrapping
+its input and output (measured: 37 against 29 µs a call for the head network at one
+row), which a live frame pays on each of its three networks. The same kernels: the
+same bits."""
+
+
+@dataclass
+class _Bound:
+    """A binding of a fixed number of rows, and the numpy buffers it reads and writes."""
+
+    binding: ort.IOBinding
+    inputs: np.ndarray
+    outputs: np.ndarray
+
+
 @dataclass
 class RegionModel:
     """One region's graph and card."""
@@ -43,6 +61,8 @@ class RegionModel:
     card: dict
     session: ort.InferenceSession
     precision: Precision = "fp32"
+    _bound: dict[int, _Bound] = field(default_factory=dict, init=False, repr=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, init=False, repr=False)
 
     @property
     def channels(self) -> tuple[str, ...]:
@@ -56,7 +76,26 @@ class RegionModel:
         """(N, K·K) descriptors → (N, C) degrees; N may be 0."""
         if len(flat) == 0:
             return np.zeros((0, len(self.channels)), dtype=np.float32)
+        # the buffers are one per model: a thread that finds them busy runs as a batch does
+        if len(flat) <= BOUND_ROWS and self._lock.acquire(blocking=False):
+            try:
+                bound = self._bound.get(len(flat)) or self._bind(len(flat), flat.shape[1])
+                np.copyto(bound.inputs, flat, casting="same_kind")
+                self.session.run_with_iobinding(bound.binding)
+                return bound.outputs.copy()
+            finally:
+                self._lock.release()
         return self.session.run(None, {"ensrm": np.ascontiguousarray(flat, np.float32)})[0]
+
+    def _bind(self, rows: int, width: int) -> _Bound:
+        inputs = np.zeros((rows, width), dtype=np.float32)
+        outputs = np.zeros((rows, len(self.channels)), dtype=np.float32)
+        binding = self.session.io_binding()
+        binding.bind_ortvalue_input("ensrm", ort.OrtValue.ortvalue_from_numpy(inputs))
+        binding.bind_ortvalue_output(self.session.get_outputs()[0].name,
+                                     ort.OrtValue.ortvalue_from_numpy(outputs))
+        self._bound[rows] = bound = _Bound(binding, inputs, outputs)
+        return bound
 
 
 def model_dir() -> Path:

@@ -87,11 +87,16 @@ def solve_translation(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray
     rp = model @ rotation.transpose(0, 2, 1)                         # (N, P, 3)
     fx, fy, cx, cy = intrinsics.T[..., None]
     du, dv = pixels[..., 0] - cx, pixels[..., 1] - cy
-    bu = du * rp[..., 2] - fx * rp[..., 0]
-    bv = dv * rp[..., 2] - fy * rp[..., 1]
-    terms = np.stack([du, dv, du * du + dv * dv, bu, bv, du * bu + dv * bv], axis=-1)
-    vis = np.asarray(visible, dtype=float)[:, None]
-    w = np.maximum(vis.sum(axis=-1), 1e-12)                            # (N, 1)
+    terms = np.empty((*du.shape, 6))  # (N, P, 6): du, dv, du² + dv², bu, bv, du·bu + dv·bv
+    terms[..., 0], terms[..., 1] = du, dv
+    np.add(du * du, dv * dv, out=terms[..., 2])
+    bu = np.subtract(du * rp[..., 2], fx * rp[..., 0], out=terms[..., 3])
+    bv = np.subtract(dv * rp[..., 2], fy * rp[..., 1], out=terms[..., 4])
+    np.add(du * bu, dv * bv, out=terms[..., 5])
+    # C order: a matrix product's bits depend on its operands' layout (BLAS or numpy's
+    # own loop), and the visibility of points gathered by index is often transposed
+    vis = np.ascontiguousarray(visible, dtype=float)[:, None]
+    w = np.maximum(np.add.reduce(vis, axis=-1), 1e-12)                 # (N, 1)
     su, sv, suu, sbu, sbv, sbd = (vis @ terms)[:, 0].T                 # (N,) each
     w = w[:, 0]
     # rows 1–2: fx²W t_x − fx Su t_z = fx Bu (and y); row 3 then gives t_z
@@ -159,8 +164,9 @@ def refine_pose(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
     focal = intrinsics[:, None, :2]                                   # (N, 1, 2)
     offset = pixels - intrinsics[:, None, 2:]                         # (N, P, 2)
     weight = np.asarray(visible, dtype=float)
-    w = np.repeat(weight, 2, axis=1)[..., None]                      # (N, 2P, 1)
-    still = (weight > 0).sum(axis=1) < 4
+    w = weight.repeat(2, axis=1)[..., None]                          # (N, 2P, 1)
+    still = np.add.reduce(weight > 0, axis=1) < 4
+    any_still = bool(still.any())
     eye6 = _DAMPED if damping == 1e-3 else np.eye(6) * damping
     for e in [n] * iterations if stepping is None else stepping:
         m = model if model.ndim == 2 else model[:e]
@@ -174,7 +180,7 @@ def refine_pose(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
         res = (focal[:e] * xy - offset[:e]).reshape(e, 2 * p, 1)
         jtw = (jac * w[:e]).transpose(0, 2, 1)
         step = -solve(jtw @ jac + eye6, jtw @ res)[..., 0]
-        if still[:e].any():
+        if any_still and still[:e].any():
             step[still[:e]] = 0.0
         r[:e] = _exp_so3(step[:, :3]) @ r[:e]
         t[:e] += step[:, 3:]

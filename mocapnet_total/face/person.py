@@ -38,7 +38,7 @@ from mocapnet_total.face.identity import identity_basis
 from mocapnet_total.face.rig import Rig, load_rig
 from mocapnet_total.geometry import cross, rotate_points
 from mocapnet_total.landmarks import MIRROR, N_FACE
-from mocapnet_total.linear_solve import solve
+from mocapnet_total.linear_solve import reduced_svd, solve
 
 POSE_POINTS = np.array([27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 39, 42, 45])
 """Points no expression moves: the nose and the eye corners. Head pose is solved on them
@@ -247,9 +247,10 @@ def nose_rotation(shape: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
     weighted = design.T * w[:, None, :]                                     # (N, 4, 9)
     normal = weighted @ design + _TINY4
     affine = solve(normal, weighted @ xn)[:, :3].transpose(0, 2, 1)  # (N, 2, 3)
-    u, _, vt = np.linalg.svd(affine, full_matrices=False)
-    rows = u @ vt                                                           # (N, 2, 3)
-    rotation = np.concatenate([rows, cross(rows[:, 0], rows[:, 1])[:, None]], axis=1)
+    u, _, vt = reduced_svd(affine)
+    rotation = np.empty((len(affine), 3, 3))
+    rows = np.matmul(u, vt, out=rotation[:, :2])                            # (N, 2, 3)
+    rotation[:, 2] = cross(rows[:, 0], rows[:, 1])
     if not ok.all():
         rotation[~ok] = np.eye(3)
     return rotation, ok

@@ -187,19 +187,31 @@ def eye_directions(rig: Rig, values: np.ndarray) -> np.ndarray:
     """
     values = np.atleast_2d(np.asarray(values, dtype=float))
     n = values.shape[0]
+    axes, cols, has = _eye_columns(rig)
+    rad = np.deg2rad(values[:, cols] * has)  # every axis's angles at once: (N, 2·axes)
+    cos, sin = np.cos(rad), np.sin(rad)
+    out = np.empty((n, 2, 3))
     x, y, z = np.zeros((n, 2)), np.zeros((n, 2)), np.ones((n, 2))
-    for axis, cols, has in reversed(_eye_table(rig)):
-        if not has.any():
-            continue
-        rad = np.deg2rad(values[:, cols] * has)
-        c, s = np.cos(rad), np.sin(rad)
+    for a, axis in enumerate(axes):
+        c, s = cos[:, 2 * a:2 * a + 2], sin[:, 2 * a:2 * a + 2]
         if axis == "X":
             y, z = c * y - s * z, s * y + c * z
         elif axis == "Y":
             z, x = c * z - s * x, s * z + c * x
         else:
             x, y = c * x - s * y, s * x + c * y
-    return np.stack([x, y, z], axis=-1)
+    out[..., 0], out[..., 1], out[..., 2] = x, y, z
+    return out
+
+
+@identity_cached
+def _eye_columns(rig: Rig) -> tuple[str, np.ndarray, np.ndarray]:
+    """:func:`_eye_table`'s axes that either eye has, in the order they turn +z (the
+    reverse of the armature's), with their columns and flags side by side."""
+    table = [row for row in reversed(_eye_table(rig)) if row[2].any()]
+    return ("".join(axis for axis, _, _ in table),
+            np.concatenate([cols for _, cols, _ in table]).astype(np.intp),
+            np.concatenate([has for _, _, has in table]))
 
 
 def to_camera(points_local: np.ndarray, head_rotation: np.ndarray,
