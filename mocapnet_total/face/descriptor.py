@@ -383,11 +383,12 @@ def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal,
         d = np.empty((2, n, n_pairs), dtype=np.float32)
         d[0], d[1] = diff[:, :n_pairs], diff[:, n_pairs:]
     val = _orientation(d[0], d[1])
-    # 5. pairs with an occluded entry → 0
-    both = visible[:, plan.pair_i] & visible[:, plan.pair_j]
-    val[:, :n_pairs] *= both
-    if variant == "dual":
-        val[:, n_pairs:] *= both
+    # 5. pairs with an occluded entry → 0 (nothing to do where every entry is visible)
+    if not visible.all():
+        both = visible[:, plan.pair_i] & visible[:, plan.pair_j]
+        val[:, :n_pairs] *= both
+        if variant == "dual":
+            val[:, n_pairs:] *= both
     # 4. diagonal: distance of each entry from its root (the origin)
     frame_ok = (counts[:, k_all:k_all + n_parts] == 0) & (scale > MIN_SCALE_PX) \
         & (aligned | plan.no_align)

@@ -250,7 +250,9 @@ def fit_expression(rig: Rig, values: np.ndarray, identity: np.ndarray,
     person.PersonEstimate`). ``mapper``: how the pieces of :data:`PIECE` frames are
     stepped (a thread pool's ``map``: side by side, the same bits)."""
     f = _fitted(rig)
-    took = np.stack([ran[name] for name in f.names], axis=1)           # (N, R)
+    took = np.empty((len(values), len(f.names)), dtype=bool)           # (N, R)
+    for k, name in enumerate(f.names):
+        took[:, k] = ran[name]
     out = np.array(values, dtype=np.float64)
     every = took.all()  # the common case: every region on every frame, no selection
     rows = slice(None) if every else np.flatnonzero(took.any(axis=1))

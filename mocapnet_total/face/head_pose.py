@@ -199,7 +199,7 @@ def _exp_so3(omega: np.ndarray) -> np.ndarray:
     cos θ·I + (sin θ/θ)·[ω]× + ((1 − cos θ)/θ²)·ωωᵀ."""
     # + 1e-300: θ = 0 gives sin θ/θ = 1 and (1 − cos θ)/θ² = 0 (times ωωᵀ = 0) without
     # a branch; any θ² above ~1e-284 absorbs it exactly
-    theta2 = (omega * omega).sum(axis=1, keepdims=True) + 1e-300
+    theta2 = np.add.reduce(omega * omega, axis=1, keepdims=True) + 1e-300
     theta = np.sqrt(theta2)
     cos = np.cos(theta)
     linear = np.concatenate([omega * (np.sin(theta) / theta), cos], axis=1) @ _SKEW  # (N, 9)

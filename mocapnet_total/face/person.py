@@ -510,13 +510,14 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
         camera_rotation[ran] = rotation
     ran = np.zeros(n, dtype=bool) if ran is None else ran
     visible = pts[..., 2] >= threshold
-    usable = ran & (visible[:, POSE_POINTS].sum(axis=1) >= 6)
+    usable = ran & (np.count_nonzero(visible[:, POSE_POINTS], axis=1) >= 6)
     seed = camera_rotation.copy()  # a frame solved again starts where it first did
     out = pts.copy()
     segments: list[tuple[slice, np.ndarray]] = []
     identity = np.empty((n, len(person.identity)))
     keyframes = np.empty(n, dtype=int)
-    gaps = np.full(n, person.gaps)
+    gaps = np.empty(n, dtype=int)
+    gaps[:] = person.gaps
     free_rotation, free_translation = np.empty((n, 3, 3)), np.empty((n, 3))
     free_ok = np.zeros(n, dtype=bool)
     first = 0
@@ -525,7 +526,7 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
         # change the shape, the frames after it are solved again against the new one
         shape, ident, rests = person.shape, person.identity, person.rests_on
         stop = min(n, first + AHEAD_BLOCKS * BLOCK) if video else n
-        rows = np.flatnonzero(usable[first:stop]) + first
+        rows = usable[first:stop].nonzero()[0] + first
         span = slice(first, stop)
         if video:  # the head pose and, where wanted, the free pose, side by side
             on = POSE_POINTS if rests else MEAN_FACE_POINTS
