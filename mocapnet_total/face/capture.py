@@ -556,7 +556,7 @@ class FaceCapture:
                     t[rows] = solve_translation(shape[pose.rigid], pixels[rows], visible[rows],
                                                 rotation[rows], intr[rows])
         last = DEFAULT_TRANSLATION if self._last_translation is None else self._last_translation
-        for i in np.flatnonzero(~enough):  # no face: keep the previous position
+        for i in () if enough.all() else np.flatnonzero(~enough):  # no face: as before
             t[i] = t[i - 1] if i > 0 else last
         self._last_translation = t[-1].copy()
         return t

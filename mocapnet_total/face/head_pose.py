@@ -47,8 +47,8 @@ def face_centre(points: np.ndarray, idx: np.ndarray,
     (whose ray is then meaningless but finite)."""
     p = points[:, idx]
     vis = (p[..., 2] >= threshold).astype(float)
-    n = vis.sum(axis=1, keepdims=True)
-    centre = (p[..., :2] * vis[..., None]).sum(axis=1) / np.maximum(n, 1)
+    n = np.add.reduce(vis, axis=1, keepdims=True)
+    centre = np.add.reduce(p[..., :2] * vis[..., None], axis=1) / np.maximum(n, 1)
     return np.where(n > 0, centre, 0.0)
 
 
@@ -68,9 +68,11 @@ def viewing_rotation(pixels: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
     k = 1.0 / (1.0 + dz)
     vx, vy = -dy, dx
     vxy = vx * vy * k
-    return np.stack([1.0 - vy * vy * k, vxy, vy,
-                     vxy, 1.0 - vx * vx * k, -vx,
-                     -vy, vx, 1.0 - (vx * vx + vy * vy) * k], axis=-1).reshape(-1, 3, 3)
+    out = np.empty((len(k), 9))  # row by row (np.stack of nine costs more than the maths)
+    out[:, 0], out[:, 1], out[:, 2] = 1.0 - vy * vy * k, vxy, vy
+    out[:, 3], out[:, 4], out[:, 5] = vxy, 1.0 - vx * vx * k, -vx
+    out[:, 6], out[:, 7], out[:, 8] = -vy, vx, 1.0 - (vx * vx + vy * vy) * k
+    return out.reshape(-1, 3, 3)
 
 
 def solve_translation(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
