@@ -5,11 +5,11 @@ every stage a capture runs: the MediaPipe detector on a real video frame (when m
 and the shared video are there), the 478 → 70 point conversion, the eNSRM descriptors,
 each region's network, the whole face stage, the compositor (with and without files),
 forward kinematics, the BVH/CSV/JSONL writers and Rerun logging (the compositor with
-and without a .rrd); the process's peak
-memory; and the ratios the README quotes, each taken from numbers of this same run:
-the face stage against ``cv2.solvePnP`` and against the detector, and the shipped three
-network calls per batch against one fused ONNX graph. Run it on an otherwise idle
-machine: the numbers are what this process measured.
+and without a .rrd); the process's peak memory; and the ratios the README quotes, each
+taken from numbers of this same run: the face stage against ``cv2.solvePnP`` and
+against the detector, and the shipped three network calls per batch against one fused
+ONNX graph (functions compared take turns). Run it on an otherwise idle machine: the
+numbers are what this process measured.
 """
 
 from __future__ import annotations
@@ -81,12 +81,20 @@ def _latencies(fns: dict[K, Callable[[int], object]], n: int, warm_up: int = 50,
 
 
 def _throughput(fn: Callable[[], object], n: int, repeat: int = 3) -> float:
-    best = np.inf
+    return _throughputs({"": fn}, n, repeat)[""]
+
+
+def _throughputs(fns: dict[K, Callable[[], object]], n: int, repeat: int = 3
+                 ) -> dict[K, float]:
+    """Frames/s of functions of ``n`` frames, the best of ``repeat`` runs each, the
+    functions taking turns run by run (as :func:`_latencies`: a drift hits all alike)."""
+    best = dict.fromkeys(fns, np.inf)
     for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return n / best
+        for k, fn in fns.items():
+            t = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - t)
+    return {k: n / b for k, b in best.items()}
 
 
 def _session(model: bytes | str, threads: int) -> ort.InferenceSession:
@@ -160,10 +168,9 @@ def _separate_vs_fused(pts: np.ndarray, calls: int, threads: int) -> dict:
             "one fused graph (onnx.compose of the three)":
                 _latency(lambda i: fused(fused1, one), calls),
         },
-        "throughput_fps": {
-            "3 region graphs, one batch each": _throughput(lambda: separate(sepn, flat), n),
-            "one fused graph, one batch": _throughput(lambda: fused(fusedn, flat), n),
-        },
+        "throughput_fps": _throughputs({  # in turns
+            "3 region graphs, one batch each": lambda: separate(sepn, flat),
+            "one fused graph, one batch": lambda: fused(fusedn, flat)}, n),
         "largest_output_difference_deg": same,
     }
 
@@ -283,14 +290,8 @@ def matmul_gflops(threads: int, rows: int = 4096, width: int = 256, repeat: int 
     w = rng.standard_normal((width, width), dtype=np.float32)
     with threadpool_limits(limits=threads, user_api="blas"):
         a @ w  # warm up
-        best = min(_timed(lambda: a @ w) for _ in range(repeat))
+        best = 1.0 / _throughput(lambda: a @ w, 1, repeat)  # seconds a product
     return 2.0 * rows * width * width / best / 1e9
-
-
-def _timed(fn: Callable[[], object]) -> float:
-    t = time.perf_counter()
-    fn()
-    return time.perf_counter() - t
 
 
 def physical_limit(threads: int) -> dict:
@@ -354,11 +355,10 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
     batch8 = FaceCapture(threads=threads, precision="int8")
     batch32 = FaceCapture(threads=threads, precision="fp32")
     batch = batch32 if default == "fp32" else batch8  # the default: compositor, writers
-    out["throughput_fps"] = {
-        "FaceCapture.process_batch": _throughput(lambda: batch8.process_batch(pts, SIZE),
-                                                 frames),
-        "FaceCapture.process_batch, float32 networks":
-            _throughput(lambda: batch32.process_batch(pts, SIZE), frames),
+    out["throughput_fps"] = {**_throughputs({  # the precisions in turns
+        "FaceCapture.process_batch": lambda: batch8.process_batch(pts, SIZE),
+        "FaceCapture.process_batch, float32 networks": lambda: batch32.process_batch(pts, SIZE),
+    }, frames),
         "cv2.solvePnP": _throughput(lambda: [pnp(i) for i in range(frames)], frames, 1),
         "MediaPipe 478 → 70 points": _throughput(lambda: face478_to_face70(mesh), frames),
     }
