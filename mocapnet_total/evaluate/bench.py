@@ -4,12 +4,11 @@ Single-frame latency (p50, p99 over many calls, one thread) and batch throughput
 every stage a capture runs: the MediaPipe detector on a real video frame (when mediapipe
 and the shared video are there), the 478 → 70 point conversion, the eNSRM descriptors,
 each region's network, the whole face stage, the compositor (with and without files),
-forward kinematics, the BVH/CSV/JSONL writers and Rerun logging (the compositor with
-and without a .rrd); the process's peak memory; and the ratios the README quotes, each
-taken from numbers of this same run: the face stage against ``cv2.solvePnP`` and
-against the detector, and the shipped three network calls per batch against one fused
-ONNX graph (functions compared take turns). Run it on an otherwise idle machine: the
-numbers are what this process measured.
+forward kinematics, the BVH/CSV/JSONL writers and Rerun logging (the compositor with and
+without a .rrd); the process's peak memory; and the ratios the README quotes, each from
+this run (what is compared takes turns): the face stage against ``cv2.solvePnP`` and the
+detector, the three network calls against one fused ONNX graph. Run it on an otherwise
+idle machine: the numbers are what this process measured.
 """
 
 from __future__ import annotations
@@ -49,6 +48,8 @@ one mirrored, stacked under the right)."""
 DETECTOR_VIDEO = Path("real") / "video" / "single_face.mp4"
 """The shared video the CLI times the detector on by default (under ``…/shared/data``)."""
 SKIPPED = "skipped"
+FILES, BESIDE = ("compositor, face only, BVH + CSV + JSONL",
+                 "FaceCapture.process_batch, in turns with the compositor (default precision)")
 
 
 K = TypeVar("K", bound=Hashable)
@@ -147,8 +148,7 @@ def _separate_vs_fused(pts: np.ndarray, calls: int, threads: int) -> dict:
     fused1, fusedn = _session(fused_graph(), 1), _session(fused_graph(), threads)
     # graph layout, not weights, is compared: the float32 graphs the fused one is made of
     sep1 = {c: load_region(c, threads=1, precision="fp32").session for c in SHIPPED_CALLS}
-    sepn = {c: load_region(c, threads=threads, precision="fp32").session
-            for c in SHIPPED_CALLS}
+    sepn = {c: load_region(c, threads=threads, precision="fp32").session for c in SHIPPED_CALLS}
     flat = descriptors(pts)
     n = len(pts)
     one = {c: v[[0, n]] if c == "reye" else v[:1] for c, v in flat.items()}  # frame 0
@@ -385,10 +385,11 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
         lambda: arm.forward_kinematics(moving), frames)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        bare = compositor_fps(pts, batch, None)
-        out["throughput_fps"]["compositor, face only, no files"] = bare
-        out["throughput_fps"]["compositor, face only, BVH + CSV + JSONL"] = compositor_fps(
-            pts, batch, folder)
+        out["throughput_fps"].update(_throughputs({  # in turns: #16's goal is their ratio
+            BESIDE: lambda: (batch.reset(), batch.process_batch(pts, SIZE)),
+            "compositor, face only, no files": lambda: compositor_fps(pts, batch, None, repeat=1),
+            FILES: lambda: compositor_fps(pts, batch, folder, repeat=1)}, frames))
+        bare = out["throughput_fps"]["compositor, face only, no files"]
 
         def bvh() -> None:
             with BvhWriter(folder / "a.bvh", arm, 1 / 30) as w:
@@ -516,9 +517,8 @@ def _ratios(r: dict) -> dict:
         "FaceCapture batch fps (default precision) / solvePnP fps":
             fps[many] / fps["cv2.solvePnP"],
     }
-    files = "compositor, face only, BVH + CSV + JSONL"
-    if files in fps:  # issue #16: the writers keep the compositor at ≥ 0.5× the batch
-        out[f"{files} / process_batch (default precision)"] = fps[files] / fps[many]
+    if FILES in fps:  # issue #16: the writers keep the compositor at ≥ 0.5× the batch
+        out[f"{FILES} / process_batch (default precision)"] = fps[FILES] / fps[BESIDE]
     if VIDEO_DEFAULT in sf:  # issue #15: the default ≤ 1.5× the networks alone
         out["a video, default / networks alone, single frame (p50)"] = (
             sf[VIDEO_DEFAULT]["p50_ms"] / sf[VIDEO_NETWORKS]["p50_ms"])
