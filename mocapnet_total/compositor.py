@@ -8,15 +8,20 @@ its regions ran, the hold / neutral policy elsewhere. Frames are never skipped o
 reordered: output frame N is input frame N, with its index and time. Each batch goes to
 every sink (:mod:`mocapnet_total.sinks`) as it comes, so Ctrl-C or a crash keeps
 everything written so far, to within the batch being written: at most :data:`CHUNK`
-frames, or what the source gave in :data:`CHUNK_SECONDS`.
+frames, or what the source gave in :data:`CHUNK_SECONDS`. From a file or a video the
+sinks write in a thread of their own while the next batch is computed (a webcam's
+frames go out at once): a kill then loses at most :data:`IN_FLIGHT` batches that were
+computed but not yet written; Ctrl-C and errors lose none of them.
 """
 
 from __future__ import annotations
 
 import itertools
+import queue
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
-from contextlib import ExitStack
+from contextlib import ExitStack, contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -35,8 +40,9 @@ from mocapnet_total.smoothing import GAZE_FILTER, OneEuroConfig
 from mocapnet_total.sources.frames import Frame, FrameSource
 from mocapnet_total.textio import count
 
-__all__ = ["CHUNK", "CHUNK_SECONDS", "PARTS", "CaptureSettings", "Outputs", "Summary", "capture",
-           "capture_file", "check_outputs", "check_parts", "chunks", "parts_armature"]
+__all__ = ["CHUNK", "CHUNK_SECONDS", "IN_FLIGHT", "PARTS", "CaptureSettings", "Outputs",
+           "Summary", "capture", "capture_file", "check_outputs", "check_parts", "chunks",
+           "parts_armature"]
 
 PARTS = ("body", "hands", "face")
 CHUNK = 512
@@ -44,6 +50,12 @@ CHUNK = 512
 landmark file, where frames come at once, the per-call overhead is what a small chunk
 costs: face only with BVH, CSV and JSONL, 32 frames a chunk ran at 0.35× the rate of
 ``process_batch``, 512 at 0.65× (one interleaved run of 3,000 frames)."""
+IN_FLIGHT = 2
+"""Batches the face stage may be ahead of the files (one waiting, one being written).
+Writing beside the next batch's computing gave 1.00–1.07× the frames/s of writing
+between batches, 1.04× on average (face only, BVH + CSV + JSONL, 3,000 frames on 2
+cores, the two in turns, six runs): the sinks' Python holds the GIL, so only the face
+stage's numpy and onnxruntime work overlaps them."""
 CHUNK_SECONDS = 0.25
 """A chunk also closes once this long has passed since its first frame came: from a
 detector (a video, images) the outputs keep streaming and a crash loses no more than
@@ -235,8 +247,7 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
             bar = stack.enter_context(progress_bar(total=source.count, unit="frame",
                                                    desc=source.name, disable=not progress,
                                                    smoothing=0.1))
-            start = time.perf_counter()
-            for batch in _batches(source, parts, fc, arm, camera):
+            def written(batch: CaptureBatch) -> None:  # to every sink, then counted
                 for sink in sinks:
                     sink.write(batch)
                 summary.frames += len(batch.frames)
@@ -247,6 +258,11 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
                 bar.update(len(batch.frames))
                 if on_frames is not None:
                     on_frames(len(batch.frames))
+
+            start = time.perf_counter()
+            with _writing(written, beside=source.kind != "webcam") as write:
+                for batch in _batches(source, parts, fc, arm, camera):
+                    write(batch)
             summary.seconds = time.perf_counter() - start
     except BaseException:
         if summary.frames == 0:
@@ -255,6 +271,44 @@ def capture(source: FrameSource, outputs: Outputs, parts: tuple[str, ...] = PART
                     sink.path.unlink(missing_ok=True)
         raise
     return summary
+
+
+@contextmanager
+def _writing(write: Callable[[CaptureBatch], None], beside: bool
+             ) -> Iterator[Callable[[CaptureBatch], None]]:
+    """``write`` for each batch: in this thread, or (``beside``) in a writer thread fed
+    through a queue of one, so the sinks write while the next batch is computed. Whatever
+    was handed over is written before this ends, an error or Ctrl-C included; a sink's
+    error is raised here, at the next batch or at the end."""
+    if not beside:
+        yield write
+        return
+    pending: queue.Queue[CaptureBatch | None] = queue.Queue(maxsize=IN_FLIGHT - 1)
+    failed: list[BaseException] = []
+
+    def drain() -> None:
+        while (batch := pending.get()) is not None:
+            if not failed:  # after a failure, only taken off the queue
+                try:
+                    write(batch)
+                except BaseException as exc:  # re-raised in the capture's thread
+                    failed.append(exc)
+
+    thread = threading.Thread(target=drain, name="compositor-writer", daemon=True)
+    thread.start()
+
+    def hand_over(batch: CaptureBatch) -> None:
+        if failed:
+            raise failed[0]
+        pending.put(batch)
+
+    try:
+        yield hand_over
+    finally:
+        pending.put(None)
+        thread.join()
+    if failed:
+        raise failed[0]
 
 
 def _live_status(batch: CaptureBatch) -> str:

@@ -180,6 +180,65 @@ def test_a_failure_before_the_first_frame_leaves_no_files_after_it_keeps_them(
         assert len(read_channels(out.csv).frames) == compositor.CHUNK
 
 
+def test_the_writer_thread_changes_no_byte_and_loses_nothing_it_was_handed(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """From a file the sinks write beside the next batch's computing: the same bytes as
+    writing between batches; Ctrl-C keeps every batch already computed (two of 16 here,
+    the frames of the third were still being read); a sink's error in the writer thread
+    ends the capture with that error, the batches before it on disk."""
+    import threading
+    from contextlib import nullcontext
+
+    from mocapnet_total import compositor
+    from mocapnet_total.sinks import ChannelSink
+    from mocapnet_total.sources.open import open_source
+
+    monkeypatch.setattr(compositor, "CHUNK", 16)
+    monkeypatch.setattr(compositor, "CHUNK_SECONDS", float("inf"))
+
+    def run(name: str, stop_at: int | None = None) -> compositor.Outputs:
+        out = compositor.Outputs(tmp_path / f"{name}.bvh", tmp_path / f"{name}.csv",
+                                 tmp_path / f"{name}.jsonl")
+        with open_source(_sample("single_face.jsonl.gz")) as source:
+            frames = source.frames
+
+            def until() -> object:
+                for f in frames:
+                    if f.index == stop_at:
+                        raise KeyboardInterrupt
+                    yield f
+
+            source.frames = until()
+            compositor.capture(source, out, ("face",), progress=False)
+        return out
+
+    threaded = run("threaded")
+    with monkeypatch.context() as m:
+        m.setattr(compositor, "_writing", lambda write, beside: nullcontext(write))
+        between = run("between")
+    for kind in ("bvh", "csv", "jsonl"):
+        assert getattr(threaded, kind).read_bytes() == getattr(between, kind).read_bytes()
+    with pytest.raises(KeyboardInterrupt):
+        run("interrupted", stop_at=40)
+    assert bvh.load(tmp_path / "interrupted.bvh").n_frames == 32
+    assert len(read_channels(tmp_path / "interrupted.jsonl").frames) == 32
+
+    writers: list[str] = []
+    write = ChannelSink.write
+
+    def failing(self: ChannelSink, batch: object) -> None:
+        writers.append(threading.current_thread().name)
+        if len(writers) > 2 * 2:  # the CSV's and JSONL's third batch
+            raise OSError("the disk went away")
+        write(self, batch)
+
+    monkeypatch.setattr(ChannelSink, "write", failing)
+    with pytest.raises(OSError, match="the disk went away"):
+        run("failed")
+    assert set(writers) == {"compositor-writer"}
+    assert len(read_channels(tmp_path / "failed.csv").frames) == 32
+
+
 def test_a_webcams_frames_go_out_one_at_a_time_and_files_in_batches(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """Live, each frame reaches the sinks (a VMC receiver, a viewer) as soon as it is

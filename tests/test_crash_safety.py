@@ -86,6 +86,10 @@ def _load(out: dict[str, Path]) -> dict[str, object]:
 
 
 def test_sigkill_at_a_random_frame_leaves_loadable_consistent_files(tmp_path: Path) -> None:
+    """SIGKILL mid-capture: every file loads and is a prefix of the full run's, and the
+    sinks agree to within one batch (they write in turn, in one writer thread). What a
+    kill can lose beyond the files' last batch: at most ``compositor.IN_FLIGHT`` batches
+    of ``CHUNK`` frames that were computed but not yet on disk (no file shows those)."""
     seed = int(os.environ.get("MOCAPNET_CRASH_SEED", random.SystemRandom().randrange(2**32)))
     rng = random.Random(seed)
     src = tmp_path / "long.jsonl"
