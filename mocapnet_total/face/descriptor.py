@@ -37,6 +37,7 @@ never NaN or inf. Coincident points (|ab| = 0) give 0.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -306,18 +307,72 @@ alignment cannot flip the aligned pair itself between −1 and +1 (far below any
 noise, above float32 resolution)."""
 
 
-def _orientation(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
-    """Step 3: (2/π)·atan((ab × cb) / (ab · cb)) = (2/π)·atan(dx / dy), without dividing.
+_RATIO_MIN_PAIRS = 8192  # pairs: below this (about six frames) atan2 alone is faster
+
+
+@functools.cache
+def _ratio_is_atan2() -> bool:
+    """Whether float32 ``arctan(dx / dy)`` is ``arctan2(dx, dy)`` bit for bit, for dy ≥ 0,
+    on this machine's numpy and libm: tried once (a few ms) on 34,000 pairs spread over
+    every float32 magnitude and around the limits of atanf's argument reduction (7/16,
+    11/16, 19/16, 39/16, 2^±26, 2^±60), zeros, subnormals and the largest floats."""
+    return _same_atan(*_atan_probe())
+
+
+def _atan_probe(seed: int = 20261222, n: int = 1 << 14) -> tuple[np.ndarray, np.ndarray]:
+    """(dx, dy ≥ 0) float32 pairs for :func:`_ratio_is_atan2` (and its test)."""
+    rng = np.random.default_rng(seed)
+    f = np.float32
+    mag = lambda k: np.exp2(rng.uniform(-149.0, 127.9, k)).astype(f)  # noqa: E731
+    sign = lambda k: np.where(rng.random(k) < 0.5, f(-1.0), f(1.0))  # noqa: E731
+    dy = np.concatenate([mag(n), rng.random(n).astype(f)])
+    dx = np.concatenate([sign(n) * mag(n), sign(n) * rng.random(n).astype(f)])
+    edges = np.array([7 / 16, 11 / 16, 19 / 16, 39 / 16, 1.0, 2.0 ** 26, 2.0 ** -26,
+                      2.0 ** 60, 2.0 ** -60], dtype=f)
+    steps = np.arange(-64, 65, dtype=np.int32)
+    near = (edges.view(np.int32)[:, None] + steps).ravel().view(f)     # ±64 ulp of each
+    base = np.exp2(rng.uniform(-20.0, 20.0, near.size)).astype(f)
+    ratio_x, ratio_y = sign(near.size) * near * base, base
+    special = np.array([0.0, -0.0, 1e-45, -1e-45, 1.2e-38, 1.0, -1.0, 3.4e38, -3.4e38],
+                       dtype=f)
+    sx, sy = np.meshgrid(special, np.abs(special))
+    return (np.concatenate([dx, ratio_x, sx.ravel()]),
+            np.concatenate([dy, ratio_y, sy.ravel()]))
+
+
+def _same_atan(dx: np.ndarray, dy: np.ndarray) -> bool:
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        theta = np.arctan(np.divide(dx, dy))
+    undefined = np.isnan(theta)
+    theta[undefined] = np.arctan2(dx[undefined], dy[undefined])
+    return bool(np.array_equal(theta.view(np.int32), np.arctan2(dx, dy).view(np.int32)))
+
+
+def _orientation(dx: np.ndarray, dy: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Step 3: (2/π)·atan((ab × cb) / (ab · cb)) = (2/π)·atan(dx / dy).
 
     ab × cb = |ab|·dx and ab · cb = |ab|·dy share |ab| > 0, so atan2 on (dx, dy), with the
     pair flipped to dy ≥ 0, is atan of the ratio; dy = 0 (horizontal) gives +1 from either
-    end, dx = dy = 0 gives 0. Works in place on ``dx`` and ``dy`` (float32: the result is
-    float32 anyway, and the differences were taken in float64).
+    end, dx = dy = 0 gives 0. Changes ``dx`` and ``dy``, writes ``out`` (float32: the
+    result is float32 anyway, and the differences were taken in float64).
+
+    atan2 is the definition; where this machine's float32 atan of the ratio is the same
+    bits (:func:`_ratio_is_atan2`, checked at run time: glibc's atan2f is atanf(|y/x|)
+    signed), that is what runs on a batch (40 % faster), with atan2 where the ratio is
+    undefined (0/0 and ∞/∞); a frame or two keeps atan2 (fewer calls).
     """
     t = dx.dtype.type
     dx *= np.copysign(t(1.0), dy)
     np.abs(dy, out=dy)
-    theta = np.arctan2(dx, dy, out=dx)                     # in [−π/2, π/2]
+    if dx.size >= _RATIO_MIN_PAIRS and _ratio_is_atan2():
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            theta = np.divide(dx, dy, out=out)
+        np.arctan(theta, out=theta)
+        undefined = np.isnan(theta)
+        if undefined.any():
+            theta[undefined] = np.arctan2(dx[undefined], dy[undefined])
+    else:
+        theta = np.arctan2(dx, dy, out=out)                # in [−π/2, π/2]
     theta[theta < t(-np.pi / 2 + HORIZONTAL_TOL)] = t(np.pi / 2)
     theta *= t(2.0 / np.pi)
     return theta
@@ -335,7 +390,7 @@ def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal,
     occlusion counts another, and the pairs' differences one gather."""
     n = p.shape[0]
     k_all, n_parts, n_seg = len(plan.part_of), len(plan.sizes), plan.n_segments
-    raw = p[:, plan.src].transpose(0, 2, 1)                  # (n, 3, M): x, y, confidence
+    raw = np.take(p, plan.src, axis=1).transpose(0, 2, 1)    # (n, 3, M): x, y, confidence
     xy = raw[:, :2] if plan.flip is None else raw[:, :2] * plan.flip
     # 1. occlusion of real points (confidence < threshold, or coordinates not finite)
     vis_src = (raw[:, 2] >= threshold) & np.logical_and.reduce(np.isfinite(xy), axis=1)
@@ -354,9 +409,9 @@ def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal,
     u = np.where(aligned[:, None], v / np.where(aligned, length, 1.0)[:, None],
                  plan.align_dir)
     dx, dy = plan.align_dir
-    per_part = np.concatenate([u[:, 0] * dx + u[:, 1] * dy,  # cos = u · d
-                               u[:, 0] * dy - u[:, 1] * dx,  # sin = u × d
-                               scale], axis=1)[:, plan.per_entry]  # (n, 3K)
+    per_part = np.take(np.concatenate([u[:, 0] * dx + u[:, 1] * dy,  # cos = u · d
+                                       u[:, 0] * dy - u[:, 1] * dx,  # sin = u × d
+                                       scale], axis=1), plan.per_entry, axis=1)  # (n, 3K)
     cos, sin, scale_k = per_part[:, :k_all], per_part[:, k_all:2 * k_all], per_part[:, 2 * k_all:]
     # 1b. entries (real, halfway, offset points) about the root, rotated, then offsets
     # in scale units, x then y side by side (2D arrays: broadcasting along a middle axis
@@ -373,7 +428,8 @@ def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal,
     # 3. off-diagonal orientations of the pairs i < j (a = row i, b = column j); "dual"
     # reads the pair turned by 90°, (dx, dy) → (dy, −dx), in the same call
     n_pairs = plan.pair_i.size
-    diff = ex_ey[:, plan.pair_b] - ex_ey[:, plan.pair_a]    # b − a: (n, 2P), x then y
+    # b − a: (n, 2P), x then y (np.take: 3× faster than indexing along axis 1)
+    diff = np.take(ex_ey, plan.pair_b, axis=1) - np.take(ex_ey, plan.pair_a, axis=1)
     if variant == "dual":  # atan2's arguments [dx, dy] and [dy, −dx], each contiguous
         d = np.empty((2, n, 2 * n_pairs), dtype=np.float32)
         d[0] = diff
@@ -382,10 +438,13 @@ def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal,
     else:
         d = np.empty((2, n, n_pairs), dtype=np.float32)
         d[0], d[1] = diff[:, :n_pairs], diff[:, n_pairs:]
-    val = _orientation(d[0], d[1])
+    # the orientations, then the diagonal: what the matrices gather from
+    width = d.shape[2]
+    gathered = np.empty((n, width + k_all), dtype=np.float32)
+    val = _orientation(d[0], d[1], gathered[:, :width])
     # 5. pairs with an occluded entry → 0 (nothing to do where every entry is visible)
     if not visible.all():
-        both = visible[:, plan.pair_i] & visible[:, plan.pair_j]
+        both = np.take(visible, plan.pair_i, axis=1) & np.take(visible, plan.pair_j, axis=1)
         val[:, :n_pairs] *= both
         if variant == "dual":
             val[:, n_pairs:] *= both
@@ -400,8 +459,8 @@ def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal,
     else:
         dist = np.where(visible & vis_src[:, plan.root_m], dist, 0.0)
     # assemble the matrices: one gather from [orientations, diagonal]
-    flat = np.take(np.concatenate([val, dist.astype(np.float32)], axis=1),
-                   plan.layout_dual if variant == "dual" else plan.layout, axis=1)
+    gathered[:, width:] = dist
+    flat = np.take(gathered, plan.layout_dual if variant == "dual" else plan.layout, axis=1)
     matrices, start = [], 0
     for k in plan.sizes:
         matrices.append(flat[:, start:start + k * k].reshape(n, k, k))
