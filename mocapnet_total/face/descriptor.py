@@ -397,7 +397,8 @@ def _block(p: np.ndarray, plan: _Plan, threshold: float, diagonal: Diagonal,
     xy = np.where(vis_src[:, None], xy, 0.0)
     counts = (~vis_src).astype(np.float64) @ plan.counts     # occluded sources, exact
     visible = counts[:, :k_all] == 0                         # all sources visible
-    lin = xy @ plan.linear                                   # (n, 2, S + R + K)
+    lin = (xy.reshape(2 * n, len(plan.src)) @ plan.linear  # one product, not one a frame
+           ).reshape(n, 2, plan.linear.shape[1])                # (n, 2, S + R + K)
     # each part's unit of length: mean length of its scale segments
     scale = np.hypot(lin[:, 0, :n_seg], lin[:, 1, :n_seg]) @ plan.scale_mean  # (n, R)
     # 2. alignment: the rotation (cos, sin) turning each part's alignment vector u onto

@@ -86,7 +86,8 @@ def solve_translation(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray
     3×3 normal equations have a fixed sparsity (t_x and t_y couple only through t_z),
     so they are solved in closed form from seven weighted sums per frame.
     """
-    rp = model @ rotation.transpose(0, 2, 1)                         # (N, P, 3)
+    rp = (rotate_points(rotation, model) if model.ndim == 2       # (N, P, 3), one product
+          else model @ rotation.transpose(0, 2, 1))
     fx, fy, cx, cy = intrinsics.T[..., None]
     du, dv = pixels[..., 0] - cx, pixels[..., 1] - cy
     terms = np.empty((*du.shape, 6))  # (N, P, 6): du, dv, du² + dv², bu, bv, du·bu + dv·bv
@@ -176,7 +177,7 @@ def refine_pose(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
         x = rp + t[:e, None]
         iz = 1.0 / np.maximum(x[..., 2:], 1e-6)                        # (e, P, 1)
         xy = x[..., :2] * iz                                          # (e, P, 2)
-        parts = rp @ _ROWS[:3] + _ROWS[3]                             # (e, P, 18)
+        parts = (rp.reshape(e * p, 3) @ _ROWS[:3]).reshape(e, p, 18) + _ROWS[3]
         rows = parts[..., :12].reshape(e, p, 2, 6) + xy[..., None] * parts[..., None, 12:]
         jac = (rows * (focal[:e] * iz)[..., None]).reshape(e, 2 * p, 6)
         res = (focal[:e] * xy - offset[:e]).reshape(e, 2 * p, 1)
