@@ -271,8 +271,8 @@ def test_refine_for_the_armature_keeps_pose_and_gaze_and_fits_the_mean_face(
     with pose and gaze held: the same head pose and gaze as the plain refinement, and a
     BVH that reproduces the landmarks better on the armature."""
     from mocapnet_total.camera import default_camera
-    from mocapnet_total.face.capture import reproject
     from mocapnet_total.face.fit import procrustes_nme
+    from mocapnet_total.face.reprojection import reproject
 
     pts = faces[:3]
     pose = FaceCapture(refine=15).process_batch(pts, SIZE)

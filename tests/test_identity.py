@@ -9,9 +9,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from mocapnet_total.camera import Camera
-from mocapnet_total.face.capture import FaceCapture, reproject
+from mocapnet_total.face.capture import FaceCapture
 from mocapnet_total.face.fit import procrustes_nme
 from mocapnet_total.face.identity import identity_basis, one_view_identity, shape_coefficients
+from mocapnet_total.face.reprojection import reproject
 from mocapnet_total.face.rig import load_rig
 from mocapnet_total.face.sampling import VIDEO_CAMERA, render_faces, synthetic_video, turning_head
 

@@ -141,6 +141,33 @@ def test_the_same_frames_give_the_same_bits_in_any_batch_split() -> None:
     np.testing.assert_array_equal(r.identity, whole.identity[59])
 
 
+def test_a_long_video_gets_the_same_bits_with_its_fit_taken_in_the_pool(monkeypatch) -> None:
+    """From 256 frames on, the eyes, the mouth and the expression fit's steps of each
+    tracked stretch run in the pool while the next stretch is solved; one thread, or
+    the video in two batches, gives every frame the same bits."""
+    from mocapnet_total.face import capture
+
+    v, _ = video_of(deformed_face(), seed=4, frames=600)
+    times = np.arange(len(v.points)) / FPS
+    pieces: list[int] = []
+    real = capture.video_steps
+    monkeypatch.setattr(capture, "video_steps", lambda *a: pieces.append(len(a[1])) or real(*a))
+    pooled = FaceCapture(threads=2).process_batch(v.points, SIZE, VIDEO_CAMERA, times)
+    assert len(pieces) > 2 and sum(pieces) == len(v.points)  # every frame stepped in the pool
+    alone = FaceCapture(threads=1).process_batch(v.points, SIZE, VIDEO_CAMERA, times)
+    halves = FaceCapture(threads=2)
+    parts = [halves.process_batch(v.points[s], SIZE, VIDEO_CAMERA, times[s])
+             for s in (slice(0, 300), slice(300, None))]
+    for field in ("values", "head_rotation", "head_translation", "identity"):
+        want = getattr(alone, field)
+        np.testing.assert_array_equal(getattr(pooled, field), want, err_msg=field)
+        np.testing.assert_array_equal(np.concatenate([getattr(p, field) for p in parts]),
+                                      want, err_msg=field)
+    unfitted = FaceCapture(threads=2, expression_fit=False).process_batch(
+        v.points, SIZE, VIDEO_CAMERA, times)
+    assert np.abs(unfitted.values - pooled.values).max() > 0.1  # the fit moved channels
+
+
 @pytest.mark.parametrize("region", ["reye", "leye", "mouth"])
 def test_a_masked_region_leaves_the_others_bit_identical_against_a_learnt_face(
         region: str) -> None:

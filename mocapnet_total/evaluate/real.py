@@ -54,7 +54,7 @@ from mocapnet_total.evaluate.face_landmarker import (
     mediapipe_head_pose,
     ray_rotation,
 )
-from mocapnet_total.face.capture import FaceBatch, FaceCapture, RefineFor, reproject
+from mocapnet_total.face.capture import FaceBatch, FaceCapture, RefineFor
 from mocapnet_total.face.ensemble import Precision
 from mocapnet_total.face.fit import (
     CONFIDENCE_THRESHOLD,
@@ -62,6 +62,7 @@ from mocapnet_total.face.fit import (
     outer_eye_distance,
     procrustes_nme,
 )
+from mocapnet_total.face.reprojection import reproject
 from mocapnet_total.face.rig import load_rig
 from mocapnet_total.face.tasks import TASKS, left_eye_channels
 from mocapnet_total.landmarks import LEFT_EYE, N_IBUG, RIGHT_EYE

@@ -37,19 +37,19 @@ from mocapnet_total.face import channels as ch
 from mocapnet_total.face.channels import REGIONS
 from mocapnet_total.face.descriptor import MAX_MISSING, RegionDescriptor, ensrm_parts, joined
 from mocapnet_total.face.ensemble import Precision, RegionModel, load_region
-from mocapnet_total.face.expression_fit import Baseline, fit_video_frames
+from mocapnet_total.face.expression_fit import Baseline, fit_video_frames, video_steps
 from mocapnet_total.face.gaze import gaze_target
 from mocapnet_total.face.head_pose import (
     face_centre,
     head_rotation_from_neck1,
     hip_position,
     neck1_from_head_rotation,
-    solve_translation,
+    segment_translations,
     viewing_rotation,
 )
 from mocapnet_total.face.identity import ViewMean
 from mocapnet_total.face.person import PersonEstimate, PersonPose, track
-from mocapnet_total.face.rig import Rig, eye_directions, load_rig
+from mocapnet_total.face.rig import eye_directions, load_rig
 from mocapnet_total.face.tasks import (
     HEAD_TARGET,
     TASKS,
@@ -61,7 +61,7 @@ from mocapnet_total.landmarks import N_FACE, OCCLUSION_THRESHOLD, check_points, 
 from mocapnet_total.smoothing import GAZE_FILTER, OneEuro, OneEuroConfig
 
 __all__ = ["DEFAULT_TRANSLATION", "FaceBatch", "FaceCapture", "FaceResult", "Policy",
-           "RefineFor", "gaze_target", "reproject"]
+           "RefineFor", "gaze_target"]
 
 Policy = Literal["hold", "neutral"]
 RefineFor = Literal["pose", "armature"]
@@ -307,14 +307,14 @@ class FaceCapture:
             head_camera, head_ran = ray @ head_rotation_from_neck1(out[ok]), ok
         # 2. the head's pose against the person's face (learnt over the video), and the
         # landmarks with the person's shape taken out: what the other networks read
-        # (3 begins: on a large batch the eyes and mouth run in the pool per stretch tracked)
-        pieces: list[Future[_RegionOutputs]] = []
+        # (3 begins: on a large batch the eyes and mouth, and the expression fit's steps,
+        # run in the pool per stretch tracked)
+        pieces: list[Future[tuple[_RegionOutputs, tuple[np.ndarray, np.ndarray] | None]]] = []
 
-        def ready(_: slice, points: np.ndarray) -> None:
+        def ready(seg: slice, stretch: PersonPose) -> None:
             if pool is not None:
-                pieces.extend(pool.submit(self._run_serial, points[i:i + _PIECE],
-                                          ("reye", "mouth"))
-                              for i in range(0, len(points), _PIECE))
+                pieces.extend(pool.submit(self._run_piece, stretch, i, seg.start, pts, intr)
+                              for i in range(0, len(stretch.points), _PIECE))
 
         if self.person:
             pose = track(self._person, pts, intr, head_camera, head_ran, self.threshold,
@@ -323,7 +323,7 @@ class FaceCapture:
         else:
             pose = PersonPose.networks_only(pts, head_camera, head_ran, self._rigid)
             if pipelined:
-                ready(slice(0, n), pose.points)
+                ready(slice(0, n), pose)
         if head_ran is not None:
             head_camera = pose.rotation[head_ran]
             out[head_ran] = neck1_from_head_rotation(head_camera)
@@ -331,8 +331,11 @@ class FaceCapture:
         values[:, self._out_cols["head"]] = out
         status["head"][~ok] = "missing"
         # 3. eyes and mouth (both eyes in one call, the left through the mirror)
-        results = (first if as_seen else _joined_outputs([p.result() for p in pieces])
+        done = [p.result() for p in pieces]
+        results = (first if as_seen else _joined_outputs([o for o, _ in done])
                    if pipelined else self._run_models(pose.points, ("reye", "mouth")))
+        steps = None if not done or any(s is None for _, s in done) else tuple(
+            np.concatenate(k) for k in zip(*(s for _, s in done), strict=True))
         for region in ("reye", "leye", "mouth"):
             d, ok, out = results[region]
             if region == "leye":
@@ -343,7 +346,7 @@ class FaceCapture:
         # 3b. the brow and mouth channels fitted to the landmarks they move (video)
         if self.expression_fit:
             self._fit_expression(pts, values, {r: results[r][1] for r in results}, pose,
-                                 intr, pool)
+                                 intr, pool, steps)
         # 4. eyes move together: an eye that did not run copies the one that did
         if self.eyes_together:
             self._fill_eye(values, status)
@@ -445,6 +448,28 @@ class FaceCapture:
         desc = self._descriptors(pts, names)
         return {r: v for name in names for r, v in self._run_model(name, desc).items()}
 
+    def _run_piece(self, stretch: PersonPose, i: int, at: int, pts: np.ndarray,
+                   intr: np.ndarray) -> tuple[_RegionOutputs, tuple[np.ndarray, np.ndarray] | None]:
+        """The eyes and mouth of a tracked stretch's frames ``i:i + _PIECE`` (the stretch
+        begins at frame ``at``), and on video the expression fit's steps of those frames
+        (:func:`video_steps`: the frames that moved, batch indices, and their channels)."""
+        piece = slice(i, i + _PIECE)
+        outputs = self._run_serial(stretch.points[piece], ("reye", "mouth"))
+        if not self.expression_fit or stretch.free is None:
+            return outputs, None
+        rows = slice(at + i, at + i + len(outputs["mouth"][1]))
+        values = np.zeros((rows.stop - rows.start, len(self.channel_names)))
+        for region in ("reye", "leye", "mouth"):  # what step 3 puts there
+            out = outputs[region][2]
+            values[:, self._out_cols[region]] = out * self._mirror_signs if region == "leye" \
+                else out
+        moved, steps = video_steps(self.rig, pts[rows], values[:, self._rig_cols],
+                                   {r: o[1] for r, o in outputs.items()},
+                                   stretch.identity[piece],
+                                   tuple(a[piece] for a in stretch.free),  # type: ignore[arg-type]
+                                   intr[rows], self.threshold)
+        return outputs, (moved + rows.start, steps)
+
     def _run_models(self, pts: np.ndarray, names: Sequence[str]) -> _RegionOutputs:
         """These models' regions: a small batch in this thread, a large one's frames in
         halves side by side in the pool (numpy and onnxruntime release the GIL), so two
@@ -531,30 +556,20 @@ class FaceCapture:
 
     def _fit_expression(self, pts: np.ndarray, values: np.ndarray,
                         ran: dict[str, np.ndarray], pose: PersonPose,
-                        intr: np.ndarray, pool: ThreadPoolExecutor | None) -> None:
-        """The fit on the frames where each region's network ran (``ran``)."""
+                        intr: np.ndarray, pool: ThreadPoolExecutor | None,
+                        steps: tuple[np.ndarray, np.ndarray] | None) -> None:
+        """The fit on the frames where each region's network ran (``ran``); ``steps``
+        taken already in the pool, if they were."""
         values[:, self._rig_cols] = fit_video_frames(
             self.rig, pts, values[:, self._rig_cols], ran, pose, intr, self.threshold,
-            self._baseline, map if pool is None else pool.map)
+            self._baseline, map if pool is None else pool.map, steps)
 
     def _translation(self, pts: np.ndarray, rotation: np.ndarray, intr: np.ndarray,
                      pose: PersonPose) -> np.ndarray:
-        """Least-squares translation of the person's rigid points, rotation fixed, each
-        frame against the shape it was solved with. Frames with under four of them
-        visible keep the previous position."""
-        sub = pts[:, pose.rigid]
-        visible = sub[..., 2] >= self.threshold
-        pixels = np.where(visible[..., None], sub[..., :2], 0.0)
-        enough = visible.sum(axis=1) >= 4
-        if len(pose.segments) == 1 and enough.all():  # one shape, every frame: no selection
-            t = solve_translation(pose.segments[0][1][pose.rigid], pixels, visible, rotation, intr)
-        else:
-            t = np.empty((len(pts), 3))
-            for seg, shape in pose.segments:
-                rows = np.flatnonzero(enough[seg]) + seg.start
-                if len(rows):
-                    t[rows] = solve_translation(shape[pose.rigid], pixels[rows], visible[rows],
-                                                rotation[rows], intr[rows])
+        """:func:`segment_translations`; frames with under four of the person's rigid
+        points visible keep the previous position."""
+        t, enough = segment_translations(pts, rotation, intr, pose.segments, pose.rigid,
+                                         self.threshold)
         last = DEFAULT_TRANSLATION if self._last_translation is None else self._last_translation
         for i in () if enough.all() else np.flatnonzero(~enough):  # no face: as before
             t[i] = t[i - 1] if i > 0 else last
@@ -579,22 +594,3 @@ def _camera(camera: Camera | Sequence[float] | None, image_size: tuple[float, fl
         raise InputError(f"camera must be (fx, fy, cx, cy) with positive focal lengths, "
                          f"got {camera!r}")
     return Camera(*vals)
-
-
-def reproject(batch: FaceBatch, camera: Camera, rig: Rig | None = None) -> np.ndarray:
-    """Pixels (N, 70, 2) of the rig posed by a batch's channels and head pose, with the
-    identity each frame was solved with (the person learnt so far; the mean face where
-    none): what the output says the face looks like, to lay over the detected
-    landmarks."""
-    from mocapnet_total.face.identity import identity_basis
-    from mocapnet_total.face.sampling import render_faces  # scipy: only when asked for
-
-    rig = rig or load_rig()
-    col = {n: i for i, n in enumerate(batch.channel_names)}
-    values = batch.values[:, [col[c.name] for c in rig.channels]]
-    n = len(batch)
-    identity = (batch.identity if batch.identity.shape[:1] == (n,)
-                else np.zeros((n, len(identity_basis().names))))
-    px, _ = render_faces(rig, values, identity, batch.head_rotation, batch.head_translation,
-                         np.broadcast_to(camera.as_array(), (n, 4)))
-    return px

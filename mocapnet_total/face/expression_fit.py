@@ -202,16 +202,35 @@ PIECE = 256
 def fit_video_frames(rig: Rig, points: np.ndarray, values: np.ndarray,
                      ran: Mapping[str, np.ndarray], pose: PersonPose, intrinsics: np.ndarray,
                      threshold: float, baseline: Baseline,
-                     mapper: Callable[..., Iterable[Any]] = map) -> np.ndarray:
+                     mapper: Callable[..., Iterable[Any]] = map,
+                     steps: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """:func:`fit_expression` of a video's frames (N, 70, 3) against the person's face
     (``pose``: its shapes and identity per frame) at its free pose
     (:func:`~mocapnet_total.face.person.free_pose`: ``pose.free``, or solved here): no
-    region's points reach it, so a masked region leaves the others bit-identical."""
+    region's points reach it, so a masked region leaves the others bit-identical.
+    ``steps``: the frames' :func:`video_steps`, taken piece by piece meanwhile."""
     rotation, translation, nose = pose.free or _free_poses(points, pose, threshold,
                                                            intrinsics, mapper)
     return fit_expression(rig, values, pose.identity, rotation, translation, points[..., :2],
                           points[..., 2] >= threshold, intrinsics,
-                          {r: m & nose for r, m in ran.items()}, baseline, mapper, pose.gaps)
+                          {r: m & nose for r, m in ran.items()}, baseline, mapper, pose.gaps,
+                          steps)
+
+
+def video_steps(rig: Rig, points: np.ndarray, values: np.ndarray,
+                ran: Mapping[str, np.ndarray], identity: np.ndarray,
+                free: tuple[np.ndarray, np.ndarray, np.ndarray], intrinsics: np.ndarray,
+                threshold: float) -> tuple[np.ndarray, np.ndarray]:
+    """What :func:`fit_video_frames` steps on some of its frames before the running mean
+    (which must see every frame in order): the frames that moved (indices) and their
+    fitted channels (n, K). A frame's step is the same bits in any piece, so a batch's
+    pieces can take theirs as soon as their poses are final."""
+    rotation, translation, nose = free
+    took = _took(_fitted(rig), {r: m & nose for r, m in ran.items()})
+    rows, moved = _steps(rig, np.asarray(values, dtype=np.float64), identity, rotation,
+                         translation, points[..., :2], points[..., 2] >= threshold,
+                         intrinsics, took, map)
+    return np.arange(len(values))[rows], moved
 
 
 def _free_poses(points: np.ndarray, pose: PersonPose, threshold: float,
@@ -243,30 +262,28 @@ def fit_expression(rig: Rig, values: np.ndarray, identity: np.ndarray,
                    rotation: np.ndarray, translation: np.ndarray, pixels: np.ndarray,
                    visible: np.ndarray, intrinsics: np.ndarray,
                    ran: Mapping[str, np.ndarray], baseline: Baseline | None = None,
-                   mapper: Callable[..., Iterable[Any]] = map,
-                   gaps: np.ndarray | None = None) -> np.ndarray:
+                   mapper: Callable[..., Iterable[Any]] = map, gaps: np.ndarray | None = None,
+                   steps: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """Channel values (N, C, the rig's order) after one step on frames (N, 70, 2) seen
     by cameras (N, 4), the head at ``rotation`` (N, 3, 3), ``translation`` (N, 3), the
     face of ``identity`` (N, K); each :class:`FitRegion` on its frames in ``ran``.
     ``baseline`` (video): the correction less its running mean, started again after
     each new face-free gap (``gaps`` (N,): the person's, :class:`~mocapnet_total.face.
     person.PersonEstimate`). ``mapper``: how the pieces of :data:`PIECE` frames are
-    stepped (a thread pool's ``map``: side by side, the same bits)."""
+    stepped (a thread pool's ``map``: side by side, the same bits); ``steps``: the rows
+    that moved and their channels, taken already (:func:`video_steps`)."""
     f = _fitted(rig)
-    took = np.empty((len(values), len(f.names)), dtype=bool)           # (N, R)
-    for k, name in enumerate(f.names):
-        took[:, k] = ran[name]
+    took = _took(f, ran)
     out = np.array(values, dtype=np.float64)
     every = took.all()  # the common case: every region on every frame, no selection
-    rows = slice(None) if every else np.flatnonzero(took.any(axis=1))
-    n = len(out) if every else len(rows)
-    if not n:
+    if steps is None:
+        rows, moved = _steps(rig, out, identity, rotation, translation, pixels, visible,
+                             intrinsics, took, mapper)
+    else:
+        rows, moved = slice(None) if every else steps[0], steps[1]
+    if not len(moved):
         return out
-    pieces = [slice(i, i + PIECE) if every else rows[i:i + PIECE] for i in range(0, n, PIECE)]
-    steps = list(mapper(lambda r: _step(rig, out[r], identity[r], rotation[r], translation[r],
-                                        pixels[r], visible[r], intrinsics[r]), pieces))
     now = out[rows][:, f.columns]
-    moved = steps[0] if len(steps) == 1 else np.concatenate(steps)
     took = took[rows]
     if baseline is not None:
         correction = baseline.remove(f.names, f.blocks, took, moved - now,
@@ -280,6 +297,32 @@ def fit_expression(rig: Rig, values: np.ndarray, identity: np.ndarray,
     return out
 
 
+def _took(f: _Fitted, ran: Mapping[str, np.ndarray]) -> np.ndarray:
+    """(N, R): which of the fit's regions ran on each frame."""
+    took = np.empty((len(ran[f.names[0]]), len(f.names)), dtype=bool)
+    for k, name in enumerate(f.names):
+        took[:, k] = ran[name]
+    return took
+
+
+def _steps(rig: Rig, values: np.ndarray, identity: np.ndarray, rotation: np.ndarray,
+           translation: np.ndarray, pixels: np.ndarray, visible: np.ndarray,
+           intrinsics: np.ndarray, took: np.ndarray, mapper: Callable[..., Iterable[Any]]
+           ) -> tuple[slice | np.ndarray, np.ndarray]:
+    """The frames with a region to fit (every one: ``slice(None)``) and their channels
+    after one :func:`_step`, in pieces of :data:`PIECE`."""
+    every = took.all()
+    rows = slice(None) if every else np.flatnonzero(took.any(axis=1))
+    n = len(values) if every else len(rows)
+    if not n:
+        return rows, np.empty((0, len(_fitted(rig).columns)))
+    pieces = [slice(i, i + PIECE) if every else rows[i:i + PIECE] for i in range(0, n, PIECE)]
+    steps = list(mapper(lambda r: _step(rig, values[r], identity[r], rotation[r],
+                                        translation[r], pixels[r], visible[r], intrinsics[r]),
+                        pieces))
+    return rows, steps[0] if len(steps) == 1 else np.concatenate(steps)
+
+
 def _faces(rig: Rig, identity: np.ndarray) -> tuple[np.ndarray, ...]:
     """The eyeballs' midpoint (N, 1, 3), the outer eye corners (N, 2, 3) and
     :func:`~mocapnet_total.face.posing.face_parts` of identities (N, K), each distinct
@@ -290,14 +333,16 @@ def _faces(rig: Rig, identity: np.ndarray) -> tuple[np.ndarray, ...]:
     out = []
     for row in np.ascontiguousarray(identity, dtype=np.float64):
         key = row.tobytes()
-        if key not in made:
+        parts = made.get(key)  # (pieces in threads share it: read once, never twice)
+        if parts is None:
             if len(made) >= 64:
                 made.clear()
             rest = basis.points_for(row[None], rig)
             pivots = basis.joints_for(row[None], rig)
-            made[key] = (pivots[:, list(rig.eye_centres)].mean(axis=1, keepdims=True),
-                         rest[:, list(_SCALE_POINTS)], *face_parts(rig, rest, pivots, FIT_POINTS))
-        out.append(made[key])
+            parts = made[key] = (pivots[:, list(rig.eye_centres)].mean(axis=1, keepdims=True),
+                                 rest[:, list(_SCALE_POINTS)],
+                                 *face_parts(rig, rest, pivots, FIT_POINTS))
+        out.append(parts)
     if len(out) == 1:
         return out[0]
     return tuple(np.concatenate(parts) for parts in zip(*out, strict=True))

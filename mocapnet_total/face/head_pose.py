@@ -112,6 +112,29 @@ def solve_translation(model: np.ndarray, pixels: np.ndarray, visible: np.ndarray
     return out
 
 
+def segment_translations(points: np.ndarray, rotation: np.ndarray, intrinsics: np.ndarray,
+                         segments: Sequence[tuple[slice, np.ndarray]], rigid: np.ndarray,
+                         threshold: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`solve_translation` of frames (N, 70, 3) on their ``rigid`` points, rotation
+    fixed, each stretch of frames against the shape (70, 3) it was solved with
+    (``segments``), and which frames had four of those points visible (the others'
+    translation is undefined: left as it comes)."""
+    sub = points[:, rigid]
+    visible = sub[..., 2] >= threshold
+    pixels = np.where(visible[..., None], sub[..., :2], 0.0)
+    enough = visible.sum(axis=1) >= 4
+    if len(segments) == 1 and enough.all():  # one shape, every frame: no selection
+        return solve_translation(segments[0][1][rigid], pixels, visible, rotation,
+                                 intrinsics), enough
+    t = np.empty((len(points), 3))
+    for seg, shape in segments:
+        rows = np.flatnonzero(enough[seg]) + seg.start
+        if len(rows):
+            t[rows] = solve_translation(shape[rigid], pixels[rows], visible[rows],
+                                        rotation[rows], intrinsics[rows])
+    return t, enough
+
+
 @lru_cache(maxsize=1)
 def _rest() -> tuple[np.ndarray, np.ndarray]:
     arm = default_armature()

@@ -487,7 +487,7 @@ AHEAD_BLOCKS = 8
 
 def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
           rotation: np.ndarray | None, ran: np.ndarray | None, threshold: float,
-          video: bool, ready: Callable[[slice, np.ndarray], object] | None = None,
+          video: bool, ready: Callable[[slice, PersonPose], object] | None = None,
           free: bool = False) -> PersonPose:
     """Head poses against the person's face, block by block, and the landmarks with that
     face's difference from the mean face removed; ``person`` learns from the frames.
@@ -499,9 +499,10 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
     is learnt; on single faces of every shape (the synthetic held-out set) it beat
     Gauss–Newton against the mean face on the nose and eye corners, 3.8° against 7.5°.
     While the shape is the mean face, the head is solved on :data:`MEAN_FACE_POINTS`.
-    ``ready(frames, points)``, when given, gets each stretch's landmarks as soon as they
-    are final, so the capture can run the eye and mouth networks on them while the
-    next stretch is solved. On video, each frame's free pose (:func:`free_pose`'s, solved
+    ``ready(frames, pose)``, when given, gets each stretch's :class:`PersonPose` as
+    soon as it is final, so the capture can run the eye and mouth networks on its
+    landmarks (and the expression fit on its free poses) while the next stretch is
+    solved. On video, each frame's free pose (:func:`free_pose`'s, solved
     beside the head pose by :func:`solve_poses`) gives the identity shift, and with
     ``free`` it is kept in the result (the expression fit's)."""
     n = len(pts)
@@ -552,10 +553,13 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
         if video and shape is not mean_face():  # (a still never learns a face)
             out[seg, :, :2] -= identity_shift(shape, free_rotation[seg], free_translation[seg],
                                               free_ok[seg], intr[seg])
-        if ready is not None:
-            ready(seg, out[seg])
         segments.append((seg, shape))
         identity[seg], keyframes[seg] = ident, rests
+        if ready is not None:
+            ready(seg, PersonPose(camera_rotation[seg], out[seg], [(slice(0, end - first), shape)],
+                                  identity[seg], keyframes[seg], gaps=gaps[seg],
+                                  free=(free_rotation[seg], free_translation[seg], free_ok[seg])
+                                  if free and video else None))
         first = end
     return PersonPose(camera_rotation, out, segments, identity, keyframes,
                       free=(free_rotation, free_translation, free_ok) if free and video else None,

@@ -21,7 +21,8 @@ import numpy as np
 
 from mocapnet_total.armature import Armature
 from mocapnet_total.camera import Camera
-from mocapnet_total.face.capture import FaceBatch, reproject
+from mocapnet_total.face.capture import FaceBatch
+from mocapnet_total.face.reprojection import reproject
 from mocapnet_total.face.rig import load_rig
 from mocapnet_total.viz import rerun_log
 from mocapnet_total.viz.drawing import motion_drawing
