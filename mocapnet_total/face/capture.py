@@ -463,12 +463,12 @@ class FaceCapture:
             out = outputs[region][2]
             values[:, self._out_cols[region]] = out * self._mirror_signs if region == "leye" \
                 else out
-        moved, steps = video_steps(self.rig, pts[rows], values[:, self._rig_cols],
-                                   {r: o[1] for r, o in outputs.items()},
-                                   stretch.identity[piece],
-                                   tuple(a[piece] for a in stretch.free),  # type: ignore[arg-type]
-                                   intr[rows], self.threshold)
-        return outputs, (moved + rows.start, steps)
+        which, channels = video_steps(self.rig, pts[rows], values[:, self._rig_cols],
+                                      {r: o[1] for r, o in outputs.items()},
+                                      stretch.identity[piece],
+                                      tuple(a[piece] for a in stretch.free),  # type: ignore[arg-type]
+                                      intr[rows], self.threshold)
+        return outputs, (which + rows.start, channels)
 
     def _run_models(self, pts: np.ndarray, names: Sequence[str]) -> _RegionOutputs:
         """These models' regions: a small batch in this thread, a large one's frames in
