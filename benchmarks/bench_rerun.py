@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from mocapnet_total import compositor
-from mocapnet_total.cli import DEMO_SAMPLE
+from mocapnet_total.cli.demo import SAMPLE as DEMO_SAMPLE
 from mocapnet_total.face.capture import FaceCapture
 from mocapnet_total.shipped import samples_dir
 from mocapnet_total.sources import read_landmarks

@@ -24,8 +24,9 @@ from mocapnet_total.evaluate.real import (
     load_real_set,
     sample_inputs,
 )
-from mocapnet_total.face.capture import FaceCapture, reproject
+from mocapnet_total.face.capture import FaceCapture
 from mocapnet_total.face.fit import procrustes_nme
+from mocapnet_total.face.reprojection import reproject
 from mocapnet_total.face.rig import load_rig
 
 SETTINGS = {"default": {}, "networks alone": {"person": False, "expression_fit": False}}
