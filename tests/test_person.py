@@ -141,6 +141,33 @@ def test_the_same_frames_give_the_same_bits_in_any_batch_split() -> None:
     np.testing.assert_array_equal(r.identity, whole.identity[59])
 
 
+def test_how_far_the_track_looks_ahead_changes_no_bit(monkeypatch) -> None:
+    """The track solves a few blocks at once and again past a block where the face
+    changed; looking one block ahead or eight gives every frame the same bits, only
+    less work solved twice."""
+    from mocapnet_total.face import person as P
+
+    v, _ = video_of(deformed_face(), seed=4, frames=400)
+    times = np.arange(len(v.points)) / FPS
+    real, rows = P.solve_poses, {"adaptive": 0, "eight": 0}
+    runs = {}
+    for name in rows:
+        monkeypatch.setattr(P, "AHEAD_MIN", P.AHEAD_BLOCKS if name == "eight" else 1)
+
+        def counted(*a, name=name):
+            rows[name] += len(a[4][0].rows)
+            return real(*a)
+
+        monkeypatch.setattr(P, "solve_poses", counted)
+        fc = FaceCapture(threads=1)
+        fc._person.ahead = P.AHEAD_MIN
+        runs[name] = fc.process_batch(v.points, SIZE, VIDEO_CAMERA, times)
+    for field in ("values", "head_rotation", "head_translation", "identity"):
+        np.testing.assert_array_equal(getattr(runs["adaptive"], field),
+                                      getattr(runs["eight"], field), err_msg=field)
+    assert rows["adaptive"] < 0.7 * rows["eight"]  # the face changed while it was learnt
+
+
 def test_a_long_video_gets_the_same_bits_with_its_fit_taken_in_the_pool(monkeypatch) -> None:
     """From 256 frames on, the eyes, the mouth and the expression fit's steps of each
     tracked stretch run in the pool while the next stretch is solved; one thread, or

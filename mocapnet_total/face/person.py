@@ -66,6 +66,14 @@ ANCHORS: dict[tuple[int, ...], tuple[int, ...]] = {
 
 BLOCK = 30
 """Frames between updates of the estimate (counted since ``reset()``)."""
+AHEAD_BLOCKS = 8
+"""At most this many blocks are solved at once against the person's current face (a
+batch's unit of work). Frames past a block where the face changes are solved again, so
+the track looks :attr:`PersonEstimate.ahead` blocks ahead: halved after a stretch cut
+short (while the face is being learnt it changes block after block), doubled after one
+solved whole. Every frame's pose is the same bits whatever the look-ahead: a frame is
+solved against the face current at its block, from its own start."""
+AHEAD_MIN = 1
 BIN_DEG = 10.0
 """Keyframes are kept per bin of yaw and pitch this wide..."""
 PER_BIN = 6
@@ -379,6 +387,7 @@ class PersonEstimate:
     frames: int = 0  # frames since reset: the block clock
     faceless: int = 0  # consecutive frames without a usable face
     gaps: int = 0  # face-free stretches of FORGET_AFTER frames since reset: a new person?
+    ahead: int = AHEAD_MIN  # blocks the track solves at once (:func:`track`)
 
     @classmethod
     def new(cls) -> PersonEstimate:
@@ -481,10 +490,6 @@ class PersonPose:
                    np.zeros((n, len(identity_basis().names))), np.zeros(n, dtype=int), rigid)
 
 
-AHEAD_BLOCKS = 8
-"""Blocks solved at once against the person's current face (a batch's unit of work)."""
-
-
 def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
           rotation: np.ndarray | None, ran: np.ndarray | None, threshold: float,
           video: bool, ready: Callable[[slice, PersonPose], object] | None = None,
@@ -526,7 +531,7 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
         # a stretch of blocks solved against the current shape; should a block's end
         # change the shape, the frames after it are solved again against the new one
         shape, ident, rests = person.shape, person.identity, person.rests_on
-        stop = min(n, first + AHEAD_BLOCKS * BLOCK) if video else n
+        stop = min(n, first + person.ahead * BLOCK) if video else n
         rows = usable[first:stop].nonzero()[0] + first
         span = slice(first, stop)
         if video:  # the head pose and, where wanted, the free pose, side by side
@@ -550,6 +555,9 @@ def track(person: PersonEstimate, pts: np.ndarray, intr: np.ndarray,
                                         camera_rotation[seg], usable[seg])
                 end = seg.stop
         seg = slice(first, end)
+        if video:
+            person.ahead = (max(AHEAD_MIN, person.ahead // 2) if end < stop
+                            else min(AHEAD_BLOCKS, 2 * person.ahead))
         if video and shape is not mean_face():  # (a still never learns a face)
             out[seg, :, :2] -= identity_shift(shape, free_rotation[seg], free_translation[seg],
                                               free_ok[seg], intr[seg])
