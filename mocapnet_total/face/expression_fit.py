@@ -166,9 +166,9 @@ class _Fitted:
     names: tuple[str, ...]  # the regions' FaceCapture names
     points: np.ndarray  # (P,) landmarks, region after region: posed_points' order
     columns: np.ndarray  # (K,) rig channel columns, region after region
-    jacobian: np.ndarray  # (P, 3, K) the rest Jacobian, zero outside each point's block
-    jacobian_rows: np.ndarray  # (3, P·K) the same, an axis a row: every frame's turn of
-    #                            it is one product, (N·3, 3) by this (not N·P small ones)
+    jacobian: np.ndarray  # (3, P·K) the rest Jacobian, an axis a row, zero outside each
+    #                       point's block: every frame's turn of it is one product,
+    #                       (N·3, 3) by this (not N·P small ones)
     lo: np.ndarray  # (K,) the channels' ranges
     hi: np.ndarray
     blocks: tuple[slice, ...]  # each region's columns in ``columns``
@@ -188,8 +188,7 @@ def _fitted(rig: Rig) -> _Fitted:
         blocks.append(cols)
         row, col = rows.stop, cols.stop
     return _Fitted(tuple(r.region for r in FIT_REGIONS), points,
-                   np.array(columns), jacobian,
-                   jacobian.transpose(1, 0, 2).reshape(3, -1).copy(),
+                   np.array(columns), jacobian.transpose(1, 0, 2).reshape(3, -1).copy(),
                    np.array([rig.channels[c].lo for c in columns]),
                    np.array([rig.channels[c].hi for c in columns]), tuple(blocks),
                    (0.01 / SIGMA_DEG) ** 2 * np.eye(len(columns)))
@@ -371,8 +370,8 @@ def _step(rig: Rig, values: np.ndarray, identity: np.ndarray, rotation: np.ndarr
     x, z, seen = x[:, 2:], z[:, 2:, :, None], seen[:, 2:]
     behind = (z[:, :, 0, 0] < _NEAREST_M).any(axis=1)  # no face there: the step is noise
     # d(pixels)/d(channel): the rest Jacobian turned by the head, through the projection
-    p, k = f.jacobian.shape[::2]
-    d_x = (turn.reshape(3 * n, 3) @ f.jacobian_rows).reshape(n, 3, p, k).transpose(0, 2, 1, 3)
+    p, k = len(f.points), len(f.columns)
+    d_x = (turn.reshape(3 * n, 3) @ f.jacobian).reshape(n, 3, p, k).transpose(0, 2, 1, 3)
     jac = focal[..., None] * (d_x[..., :2, :] - x[..., :2, None] / z * d_x[..., 2:, :]) / z
     vis = visible[:, f.points]
     w = (vis / scale[:, None])[..., None]                              # (N, P, 1)

@@ -74,6 +74,7 @@ short (while the face is being learnt it changes block after block), doubled aft
 solved whole. Every frame's pose is the same bits whatever the look-ahead: a frame is
 solved against the face current at its block, from its own start."""
 AHEAD_MIN = 1
+"""The least look-ahead: one block, while the face changes at every one."""
 BIN_DEG = 10.0
 """Keyframes are kept per bin of yaw and pitch this wide..."""
 PER_BIN = 6
