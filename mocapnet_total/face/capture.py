@@ -336,12 +336,10 @@ class FaceCapture:
                    if pipelined else self._run_models(pose.points, ("reye", "mouth")))
         steps = None if not done or any(s is None for _, s in done) else tuple(
             np.concatenate(k) for k in zip(*(s for _, s in done), strict=True))
+        self._put_outputs(values, results)
         for region in ("reye", "leye", "mouth"):
-            d, ok, out = results[region]
-            if region == "leye":
-                out *= self._mirror_signs
+            d, ok, _ = results[region]
             descriptors[region] = d.matrix if ok.all() else d.matrix * ok[:, None, None]
-            values[:, self._out_cols[region]] = out
             status[region][~ok] = "missing"
         # 3b. the brow and mouth channels fitted to the landmarks they move (video)
         if self.expression_fit:
@@ -459,16 +457,21 @@ class FaceCapture:
             return outputs, None
         rows = slice(at + i, at + i + len(outputs["mouth"][1]))
         values = np.zeros((rows.stop - rows.start, len(self.channel_names)))
-        for region in ("reye", "leye", "mouth"):  # what step 3 puts there
-            out = outputs[region][2]
-            values[:, self._out_cols[region]] = out * self._mirror_signs if region == "leye" \
-                else out
+        self._put_outputs(values, outputs)  # what step 3 puts there
         which, channels = video_steps(self.rig, pts[rows], values[:, self._rig_cols],
                                       {r: o[1] for r, o in outputs.items()},
                                       stretch.identity[piece],
                                       tuple(a[piece] for a in stretch.free),  # type: ignore[arg-type]
                                       intr[rows], self.threshold)
         return outputs, (which + rows.start, channels)
+
+    def _put_outputs(self, values: np.ndarray, outputs: _RegionOutputs) -> None:
+        """The eyes' and mouth's outputs in their columns, the left eye's turned back
+        through the mirror."""
+        for region in ("reye", "leye", "mouth"):
+            out = outputs[region][2]
+            values[:, self._out_cols[region]] = (out * self._mirror_signs if region == "leye"
+                                                 else out)
 
     def _run_models(self, pts: np.ndarray, names: Sequence[str]) -> _RegionOutputs:
         """These models' regions: a small batch in this thread, a large one's frames in
