@@ -13,6 +13,7 @@ fx = fy, so no aspect ratio ever distorts coordinates.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +49,21 @@ def default_camera(image_size: tuple[float, float]) -> Camera:
     w, h = _check_size(image_size)
     f = DEFAULT_FOCAL_FACTOR * max(w, h)
     return Camera(f, f, w / 2.0, h / 2.0)
+
+
+def as_camera(camera: Camera | Sequence[float] | None, image_size: tuple[float, float]
+              ) -> Camera:
+    """The camera a caller gave (a :class:`Camera`, or ``(fx, fy, cx, cy)``), checked,
+    or :func:`default_camera` of ``image_size`` when none."""
+    if camera is None:
+        return default_camera(image_size)
+    if isinstance(camera, Camera):
+        return camera
+    vals = [float(v) for v in camera]
+    if len(vals) != 4 or not all(np.isfinite(vals)) or vals[0] <= 0 or vals[1] <= 0:
+        raise InputError(f"camera must be (fx, fy, cx, cy), finite, with positive focal "
+                         f"lengths, got {camera!r}")
+    return Camera(*vals)
 
 
 def parse_camera(text: str) -> Camera:

@@ -86,6 +86,49 @@ def test_the_baseline_keeps_a_corrections_motion_and_drops_its_level() -> None:
     np.testing.assert_array_equal(other, Baseline()("reye", correction[:5]))
 
 
+def _plain_baseline(rate: float, took: np.ndarray, correction: np.ndarray,
+                    gaps: np.ndarray, blocks: tuple[slice, ...]) -> np.ndarray:
+    """The baseline's definition in plain Python floats, frame by frame: each region's
+    mean starts at its first frame and moves by rate·(c − m); a new gap starts it again."""
+    means: list[list[float] | None] = [None] * len(blocks)
+    last, out = 0, []
+    for row, flag, gap in zip(correction.tolist(), took.tolist(), gaps.tolist(), strict=True):
+        if gap != last:
+            means, last = [None] * len(blocks), gap
+        for j, b in enumerate(blocks):
+            if flag[j]:
+                m = means[j]
+                m = row[b] if m is None else [x + rate * (c - x)
+                                              for x, c in zip(m, row[b], strict=True)]
+                means[j] = m
+                row[b] = [c - x for c, x in zip(row[b], m, strict=True)]
+        out.append(row)
+    return np.array(out)
+
+
+def test_the_baseline_is_its_plain_float_definition_bit_for_bit() -> None:
+    """Three regions, frames some regions skip, face-free gaps, a NaN and corrections
+    over five decades, in batches of every size: the array arithmetic gives each frame
+    what the definition in plain floats gives, and a region's mean carries over."""
+    rng = np.random.default_rng(7)
+    regions, blocks = ("reye", "leye", "mouth"), (slice(0, 2), slice(2, 4), slice(4, 16))
+    n = 700
+    correction = rng.normal(size=(n, 16)) * 10.0 ** rng.uniform(-3, 2, size=(n, 1))
+    correction[123, 5] = np.nan
+    took = rng.random((n, 3)) < 0.9
+    took[:40] = True  # long runs where every region takes every frame
+    gaps = np.cumsum(rng.random(n) < 0.01)
+    want = _plain_baseline(Baseline().rate, took, correction, gaps, blocks)
+    baseline, got, at = Baseline(), [], 0
+    for size in (1, 2, 37, 300, n):
+        rows = slice(at, min(n, at + size))
+        got.append(baseline.remove(regions, blocks, took[rows], correction[rows], gaps[rows]))
+        at = rows.stop
+    got_all = np.concatenate(got)
+    assert got_all.shape == want.shape and at == n
+    np.testing.assert_array_equal(got_all.view(np.int64), want.view(np.int64))
+
+
 def test_after_a_face_free_gap_the_next_face_starts_a_new_baseline() -> None:
     """One person, 100 frames without a face (the capture forgets after 90), another
     person: the running mean of the fit's correction starts again with the newcomer, so

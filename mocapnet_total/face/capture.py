@@ -30,7 +30,7 @@ from typing import Literal
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, default_camera
+from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, as_camera
 from mocapnet_total.cpu import auto_precision
 from mocapnet_total.errors import InputError, MocapnetError
 from mocapnet_total.face import channels as ch
@@ -42,6 +42,7 @@ from mocapnet_total.face.gaze import gaze_target
 from mocapnet_total.face.head_pose import (
     face_centre,
     head_rotation_from_neck1,
+    head_rotations,
     hip_position,
     neck1_from_head_rotation,
     segment_translations,
@@ -287,7 +288,7 @@ class FaceCapture:
         # partly out of frame: occluded, as the file readers do (landmarks.far_outside)
         pts, _ = occlude_far_points(check_points(points, self.threshold), image_size)
         n = len(pts)
-        cam = _camera(camera, image_size)
+        cam = as_camera(camera, image_size)
         intr = np.repeat(cam.as_array()[None], n, axis=0)
         values = np.zeros((n, len(self.channel_names)))
         status = dict(zip(REGIONS, np.full((len(REGIONS), n), "ok", dtype="<U7"), strict=True))
@@ -353,7 +354,7 @@ class FaceCapture:
             self._apply_policy(region, values, status[region])
         # 6. the optional refinement, frame by frame on the unfiltered values
         head = self._out_cols["head"]
-        rotation = self._head_rotation(values[:, head], head_camera, head_ran)
+        rotation = head_rotations(values[:, head], head_camera, head_ran)
         if self.refine > 0:
             translation = self._translation(pts, rotation, intr, pose)
             self._refine(pts, values, rotation, translation, intr, status["head"] == "ok")
@@ -385,19 +386,6 @@ class FaceCapture:
         return FaceBatch(self.channel_names, values, rotation, translation,
                          {"right": gaze[:, 0], "left": gaze[:, 1]}, status, descriptors,
                          identity, views)
-
-    @staticmethod
-    def _head_rotation(neck1: np.ndarray, camera: np.ndarray | None,
-                       ran: np.ndarray | None) -> np.ndarray:
-        """Head rotations (N, 3, 3): where the head network ran, the camera-frame rotation
-        its channels were made from (no Euler round trip); elsewhere (held, neutral) from
-        the channels. Row by row, so a frame gets the same bits in any batch."""
-        if ran is not None and ran.all():
-            return camera
-        rotation = head_rotation_from_neck1(neck1)
-        if ran is not None:
-            rotation[ran] = camera
-        return rotation
 
     # ----------------------------------------------------------------------------------
     def _descriptors(self, pts: np.ndarray, model_names: Sequence[str]
@@ -585,15 +573,3 @@ def _joined_outputs(pieces: Sequence[_RegionOutputs]) -> _RegionOutputs:
     return {r: (joined(*(p[r][0] for p in pieces)),
                 *(np.concatenate([p[r][k] for p in pieces]) for k in (1, 2)))
             for r in pieces[0]}
-
-
-def _camera(camera: Camera | Sequence[float] | None, image_size: tuple[float, float]) -> Camera:
-    if camera is None:
-        return default_camera(image_size)
-    if isinstance(camera, Camera):
-        return camera
-    vals = [float(v) for v in camera]
-    if len(vals) != 4 or vals[0] <= 0 or vals[1] <= 0:
-        raise InputError(f"camera must be (fx, fy, cx, cy) with positive focal lengths, "
-                         f"got {camera!r}")
-    return Camera(*vals)

@@ -95,15 +95,15 @@ class Baseline:
     4.9° to 8.1° though their correlation with the truth rose from 0.78 to 0.85. The
     networks' level over a video is unbiased over faces; the step's changes are not. So
     the video keeps the networks' level and the step's motion: 4.7° and 0.86 there
-    (docs/accuracy.md, session 9). Frame by frame in plain floats, so any batch split
-    gives the same bits."""
+    (docs/accuracy.md, session 9). Frame by frame, so any batch split gives the same
+    bits."""
 
     def __init__(self, frames: float = BASELINE_FRAMES) -> None:
         self.rate = 1.0 / float(frames)
         self.reset()
 
     def reset(self) -> None:
-        self._mean: dict[str, list[float]] = {}
+        self._mean: dict[str, np.ndarray] = {}
         self._gaps = 0  # the person's face-free gaps it has seen (PersonEstimate.gaps)
 
     def __call__(self, region: str, correction: np.ndarray) -> np.ndarray:
@@ -116,27 +116,43 @@ class Baseline:
         """``correction`` (F, K) of frames in order, each region's columns ``blocks``
         less its running mean where it ran (``took`` (F, R)); elsewhere as it was.
         ``gaps`` (F,): the person's face-free gaps at each frame; after a new one, whoever
-        comes may be someone else, so the means start again."""
-        rows, flags = correction.tolist(), took.tolist()
-        means = [self._mean.get(r) for r in regions]
-        spans = [(b.start, b.stop) for b in blocks]
-        rate = self.rate
-        seen = [self._gaps] * len(rows) if gaps is None else gaps.tolist()
-        for row, flag, gap in zip(rows, flags, seen, strict=True):
+        comes may be someone else, so the means start again.
+
+        The mean must see the frames one after the other; each frame's update is a few
+        elementwise operations on every column at once (each rounded as plain floats
+        would be: m + rate·(c − m), then c − m), so any batch split gives the same bits."""
+        out = np.array(correction, dtype=np.float64).reshape(len(correction), -1)
+        mean, step = np.zeros(out.shape[1]), np.empty(out.shape[1])
+        started = [r in self._mean for r in regions]
+        for r, b, s in zip(regions, blocks, started, strict=True):
+            if s:
+                mean[b] = self._mean[r]
+        rate, all_started = self.rate, all(started)
+        seen = [self._gaps] * len(out) if gaps is None else gaps.tolist()
+        every = took.all(axis=1).tolist()
+        for i, (row, gap, all_took) in enumerate(zip(out, seen, every, strict=True)):
             if gap != self._gaps:
-                means, self._gaps = [None] * len(regions), gap
+                started, all_started, self._gaps = [False] * len(regions), False, gap
                 self._mean.clear()
-            for j, (a, b) in enumerate(spans):
-                if flag[j]:
-                    part, mean = row[a:b], means[j]
-                    mean = list(part) if mean is None else [
-                        m + rate * (c - m) for m, c in zip(mean, part, strict=True)]
-                    means[j] = mean
-                    row[a:b] = [c - m for c, m in zip(part, mean, strict=True)]
-        for r, mean in zip(regions, means, strict=True):
-            if mean is not None:
-                self._mean[r] = mean
-        return np.array(rows, dtype=np.float64).reshape(correction.shape)
+            if all_took and all_started:  # the common case: every column at once
+                np.subtract(row, mean, out=step)
+                np.multiply(step, rate, out=step)
+                np.add(mean, step, out=mean)
+                np.subtract(row, mean, out=row)
+                continue
+            for j, b in enumerate(blocks):
+                if not took[i, j]:
+                    continue
+                if started[j]:
+                    mean[b] += rate * (row[b] - mean[b])
+                else:  # the first frame is its own mean
+                    mean[b], started[j] = row[b], True
+                    all_started = all(started)
+                row[b] -= mean[b]
+        for r, b, s in zip(regions, blocks, started, strict=True):
+            if s:
+                self._mean[r] = mean[b].copy()
+        return out.reshape(np.shape(correction))
 
 
 FIT_POINTS = tuple(p for r in FIT_REGIONS for p in r.points)

@@ -39,6 +39,20 @@ def neck1_from_head_rotation(rotation: np.ndarray) -> np.ndarray:
     return matrix_to_euler(np.asarray(rotation) * _CONJUGATE, NECK1_ORDER)
 
 
+def head_rotations(neck1: np.ndarray, camera: np.ndarray | None,
+                   ran: np.ndarray | None) -> np.ndarray:
+    """Head rotations (N, 3, 3): where the head network ran (``ran``), the camera-frame
+    rotation its channels were made from (``camera``: no Euler round trip); elsewhere
+    (held, neutral) from the neck1 channels (N, 3). Row by row, so a frame gets the same
+    bits in any batch."""
+    if ran is not None and ran.all():
+        return camera
+    rotation = head_rotation_from_neck1(neck1)
+    if ran is not None:
+        rotation[ran] = camera
+    return rotation
+
+
 def face_centre(points: np.ndarray, idx: np.ndarray,
                 threshold: float = OCCLUSION_THRESHOLD) -> np.ndarray:
     """Pixel (N, 2) at the middle of a face: mean of its visible points ``idx``.
