@@ -355,9 +355,10 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
     batch8 = FaceCapture(threads=threads, precision="int8")
     batch32 = FaceCapture(threads=threads, precision="fp32")
     batch = batch32 if default == "fp32" else batch8  # the default: compositor, writers
-    out["throughput_fps"] = {**_throughputs({  # the precisions in turns
-        "FaceCapture.process_batch": lambda: batch8.process_batch(pts, SIZE),
-        "FaceCapture.process_batch, float32 networks": lambda: batch32.process_batch(pts, SIZE),
+    out["throughput_fps"] = {**_throughputs({  # the precisions in turns, each from reset()
+        "FaceCapture.process_batch": lambda: (batch8.reset(), batch8.process_batch(pts, SIZE)),
+        "FaceCapture.process_batch, float32 networks":
+            lambda: (batch32.reset(), batch32.process_batch(pts, SIZE)),
     }, frames),
         "cv2.solvePnP": _throughput(lambda: [pnp(i) for i in range(frames)], frames, 1),
         "MediaPipe 478 → 70 points": _throughput(lambda: face478_to_face70(mesh), frames),
@@ -476,7 +477,8 @@ def _person_cost(frames: int, calls: int, threads: int) -> dict:
     """What learning the person's face and fitting the expression cost over the networks
     alone, on a synthetic video (one person turning their head; the random stills above
     are no video): single frames interleaved call by call, so both see the same machine;
-    batches from a fresh capture each time, the learning included."""
+    each batch the whole video from ``reset()``, the learning included (a capture made
+    anew each time would time the networks' loading too: ~14 ms here)."""
     from mocapnet_total.face.sampling import VIDEO_CAMERA, synthetic_video
 
     v = synthetic_video(np.random.default_rng(7), 600, noise=0.01)
@@ -488,9 +490,12 @@ def _person_cost(frames: int, calls: int, threads: int) -> dict:
                                                       i / 30.0)
                       for p, fc in single.items()}, calls)
 
-    def batch(p: bool) -> None:
-        FaceCapture(threads=threads, person=p, expression_fit=p).process_batch(
-            pts[:frames], SIZE, VIDEO_CAMERA, times[:frames])
+    captures = {p: FaceCapture(threads=threads, person=p, expression_fit=p)
+                for p in (True, False)}
+
+    def batch(p: bool) -> None:  # reset: the video from its start, without loading again
+        captures[p].reset()
+        captures[p].process_batch(pts[:frames], SIZE, VIDEO_CAMERA, times[:frames])
 
     return {"single_frame": {VIDEO_DEFAULT: lat[True], VIDEO_NETWORKS: lat[False]},
             "throughput_fps": {VIDEO_BATCH: _throughput(lambda: batch(True), frames),
