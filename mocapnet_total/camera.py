@@ -59,7 +59,10 @@ def as_camera(camera: Camera | Sequence[float] | None, image_size: tuple[float, 
         return default_camera(image_size)
     if isinstance(camera, Camera):
         return camera
-    vals = [float(v) for v in camera]
+    try:
+        vals = [float(v) for v in camera]
+    except (TypeError, ValueError):
+        vals = []
     if len(vals) != 4 or not all(np.isfinite(vals)) or vals[0] <= 0 or vals[1] <= 0:
         raise InputError(f"camera must be (fx, fy, cx, cy), finite, with positive focal "
                          f"lengths, got {camera!r}")

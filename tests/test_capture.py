@@ -198,7 +198,8 @@ def test_nan_empty_and_bad_confidence_get_clear_errors(fc: FaceCapture,
         fc.process(pts, SIZE)
     with pytest.raises(InputError, match="empty"):
         fc.process_batch(np.zeros((0, 70, 3)), SIZE)
-    for camera in ((np.nan, 900.0, 640.0, 360.0), (900.0, 900.0, 640.0), (0.0, 9.0, 1.0, 1.0)):
+    for camera in ((np.nan, 900.0, 640.0, 360.0), (900.0, 900.0, 640.0), (0.0, 9.0, 1.0, 1.0),
+                   900.0, ("f", 900.0, 640.0, 360.0)):
         with pytest.raises(InputError, match="camera must be"):
             fc.process(faces[0], SIZE, camera)
     # NaN on an occluded point is fine: detectors write NaN for what they did not see.

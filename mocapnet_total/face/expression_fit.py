@@ -121,7 +121,7 @@ class Baseline:
         The mean must see the frames one after the other; each frame's update is a few
         elementwise operations on every column at once (each rounded as plain floats
         would be: m + rate·(c − m), then c − m), so any batch split gives the same bits."""
-        out = np.array(correction, dtype=np.float64).reshape(len(correction), -1)
+        out = np.array(correction, dtype=np.float64)  # (F, K): a copy, changed in place
         mean, step = np.zeros(out.shape[1]), np.empty(out.shape[1])
         started = [r in self._mean for r in regions]
         for r, b, s in zip(regions, blocks, started, strict=True):
@@ -152,7 +152,7 @@ class Baseline:
         for r, b, s in zip(regions, blocks, started, strict=True):
             if s:
                 self._mean[r] = mean[b].copy()
-        return out.reshape(np.shape(correction))
+        return out
 
 
 FIT_POINTS = tuple(p for r in FIT_REGIONS for p in r.points)
