@@ -12,6 +12,7 @@ import pytest
 from mocapnet_total.cli import EXIT_OK, main
 from mocapnet_total.cli._common import shared_data
 from mocapnet_total.evaluate import bench
+from mocapnet_total.evaluate import fused_graph as fg
 from mocapnet_total.face.ensemble import load_region
 from mocapnet_total.face.sampling import generate
 
@@ -77,10 +78,10 @@ def test_markdown_lists_every_stage(report: dict) -> None:
 
 def test_fused_graph_matches_separate_sessions() -> None:
     pts = generate(5, seed=3).points.astype(float)
-    flat = bench.descriptors(pts)
-    fused = bench._session(bench.fused_graph(), 1)
-    outs = fused.run(None, {f"{c}_ensrm": flat[c] for c in bench.SHIPPED_CALLS})
-    for call, got in zip(bench.SHIPPED_CALLS, outs, strict=True):
+    flat = fg.descriptors(pts)
+    fused = fg.cpu_session(fg.fused_graph(), 1)
+    outs = fused.run(None, {f"{c}_ensrm": flat[c] for c in fg.SHIPPED_CALLS})
+    for call, got in zip(fg.SHIPPED_CALLS, outs, strict=True):
         m = load_region(call, precision="fp32")  # the fused graph is of the float32 ones
         np.testing.assert_allclose(got, m.predict(flat[call]), atol=1e-4)
 

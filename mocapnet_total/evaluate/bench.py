@@ -33,8 +33,9 @@ from mocapnet_total.camera import CAMERA_FROM_BVH, default_camera
 from mocapnet_total.channel_files import ChannelCsvWriter, ChannelJsonlWriter
 from mocapnet_total.compositor import CHUNK
 from mocapnet_total.cpu import auto_precision, cpu_description
+from mocapnet_total.evaluate.fused_graph import SHIPPED_CALLS, cpu_session, descriptors, fused_graph
 from mocapnet_total.face.capture import FaceCapture
-from mocapnet_total.face.descriptor import ensrm, ensrm_left_eye
+from mocapnet_total.face.descriptor import ensrm
 from mocapnet_total.face.ensemble import load_region, model_dir
 from mocapnet_total.face.rig import load_rig
 from mocapnet_total.face.sampling import SampleConfig, generate
@@ -42,9 +43,6 @@ from mocapnet_total.face.tasks import TASKS
 from mocapnet_total.mediapipe_map import face478_to_face70
 
 SIZE = (1280, 720)
-SHIPPED_CALLS = ("reye", "mouth", "head")
-"""The network calls per batch FaceCapture makes: one reye call takes both eyes (the left
-one mirrored, stacked under the right)."""
 DETECTOR_VIDEO = Path("real") / "video" / "single_face.mp4"
 """The shared video the CLI times the detector on by default (under ``…/shared/data``)."""
 SKIPPED = "skipped"
@@ -85,6 +83,11 @@ def _throughput(fn: Callable[[], object], n: int, repeat: int = 3) -> float:
     return _throughputs({"": fn}, n, repeat)[""]
 
 
+def _from_reset(fc: FaceCapture, *args: object) -> Callable[[], object]:
+    """A timed batch: ``process_batch(*args)`` of a video from its start (``reset()``)."""
+    return lambda: (fc.reset(), fc.process_batch(*args))  # type: ignore[arg-type]
+
+
 def _throughputs(fns: dict[K, Callable[[], object]], n: int, repeat: int = 3
                  ) -> dict[K, float]:
     """Frames/s of functions of ``n`` frames, the best of ``repeat`` runs each, the
@@ -98,54 +101,9 @@ def _throughputs(fns: dict[K, Callable[[], object]], n: int, repeat: int = 3
     return {k: n / b for k, b in best.items()}
 
 
-def _session(model: bytes | str, threads: int) -> ort.InferenceSession:
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = threads
-    opts.inter_op_num_threads = 1
-    opts.log_severity_level = 3
-    return ort.InferenceSession(model, opts, providers=["CPUExecutionProvider"])
-
-
-def fused_graph() -> bytes:
-    """One ONNX graph holding the three shipped graphs side by side (``onnx.compose``).
-
-    Inputs ``<call>_ensrm`` and outputs ``<call>_channels`` for reye (both eyes, as
-    FaceCapture feeds it), mouth and head; the weights are the shipped ones, so outputs
-    equal the separate calls'.
-    """
-    import onnx
-    import onnx.compose
-
-    loaded = {n: onnx.load(str(model_dir() / f"{n}.onnx")) for n in TASKS}
-    parts = [onnx.compose.add_prefix(loaded[c], f"{c}_") for c in SHIPPED_CALLS]
-    for call, part in zip(SHIPPED_CALLS, parts, strict=True):
-        # each graph its own batch size (reye takes both eyes: twice the frames)
-        del part.graph.value_info[:]
-        for value in (*part.graph.input, *part.graph.output):
-            for dim in value.type.tensor_type.shape.dim:
-                if dim.dim_param:
-                    dim.dim_param = f"{call}_{dim.dim_param}"
-    fused = parts[0]
-    for part in parts[1:]:
-        fused = onnx.compose.merge_models(fused, part, io_map=[])
-    return fused.SerializeToString()
-
-
-def descriptors(pts: np.ndarray) -> dict[str, np.ndarray]:
-    """The flat eNSRM input of each shipped call, as FaceCapture makes them (reye: the
-    right eyes, then the mirrored left ones)."""
-    out = {}
-    for call in SHIPPED_CALLS:
-        d = ensrm(pts, TASKS[call].region, variant="dual").flat()
-        if call == "reye":
-            d = np.concatenate([d, ensrm_left_eye(pts, variant="dual").flat()])
-        out[call] = np.ascontiguousarray(d, np.float32)
-    return out
-
-
 def _separate_vs_fused(pts: np.ndarray, calls: int, threads: int) -> dict:
     """The three region sessions one after the other against the fused graph's one call."""
-    fused1, fusedn = _session(fused_graph(), 1), _session(fused_graph(), threads)
+    fused1, fusedn = cpu_session(fused_graph(), 1), cpu_session(fused_graph(), threads)
     # graph layout, not weights, is compared: the float32 graphs the fused one is made of
     sep1 = {c: load_region(c, threads=1, precision="fp32").session for c in SHIPPED_CALLS}
     sepn = {c: load_region(c, threads=threads, precision="fp32").session for c in SHIPPED_CALLS}
@@ -356,9 +314,8 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
     batch32 = FaceCapture(threads=threads, precision="fp32")
     batch = batch32 if default == "fp32" else batch8  # the default: compositor, writers
     out["throughput_fps"] = {**_throughputs({  # the precisions in turns, each from reset()
-        "FaceCapture.process_batch": lambda: (batch8.reset(), batch8.process_batch(pts, SIZE)),
-        "FaceCapture.process_batch, float32 networks":
-            lambda: (batch32.reset(), batch32.process_batch(pts, SIZE)),
+        "FaceCapture.process_batch": _from_reset(batch8, pts, SIZE),
+        "FaceCapture.process_batch, float32 networks": _from_reset(batch32, pts, SIZE),
     }, frames),
         "cv2.solvePnP": _throughput(lambda: [pnp(i) for i in range(frames)], frames, 1),
         "MediaPipe 478 → 70 points": _throughput(lambda: face478_to_face70(mesh), frames),
@@ -387,7 +344,7 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         out["throughput_fps"].update(_throughputs({  # in turns: #16's goal is their ratio
-            BESIDE: lambda: (batch.reset(), batch.process_batch(pts, SIZE)),
+            BESIDE: _from_reset(batch, pts, SIZE),
             "compositor, face only, no files": lambda: compositor_fps(pts, batch, None, repeat=1),
             FILES: lambda: compositor_fps(pts, batch, folder, repeat=1)}, frames))
         bare = out["throughput_fps"]["compositor, face only, no files"]
@@ -490,16 +447,12 @@ def _person_cost(frames: int, calls: int, threads: int) -> dict:
                                                       i / 30.0)
                       for p, fc in single.items()}, calls)
 
-    captures = {p: FaceCapture(threads=threads, person=p, expression_fit=p)
-                for p in (True, False)}
-
-    def batch(p: bool) -> None:  # reset: the video from its start, without loading again
-        captures[p].reset()
-        captures[p].process_batch(pts[:frames], SIZE, VIDEO_CAMERA, times[:frames])
-
+    batch = {p: _from_reset(FaceCapture(threads=threads, person=p, expression_fit=p),
+                            pts[:frames], SIZE, VIDEO_CAMERA, times[:frames])
+             for p in (True, False)}
     return {"single_frame": {VIDEO_DEFAULT: lat[True], VIDEO_NETWORKS: lat[False]},
-            "throughput_fps": {VIDEO_BATCH: _throughput(lambda: batch(True), frames),
-                               VIDEO_BATCH_NETWORKS: _throughput(lambda: batch(False), frames)}}
+            "throughput_fps": {VIDEO_BATCH: _throughput(batch[True], frames),
+                               VIDEO_BATCH_NETWORKS: _throughput(batch[False], frames)}}
 
 
 def default_rows(r: dict) -> tuple[str, str]:
