@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,7 @@ torch = pytest.importorskip("torch")
 from mocapnet_total.cli import build_parser  # noqa: E402
 from mocapnet_total.cli.train import config_from  # noqa: E402
 from mocapnet_total.errors import MocapnetError  # noqa: E402
-from mocapnet_total.face.ensemble import load_region  # noqa: E402
+from mocapnet_total.face.ensemble import load_region, model_dir  # noqa: E402
 from mocapnet_total.face.tasks import TASKS, TrainConfig  # noqa: E402
 from mocapnet_total.face.training import Trained, make_data, r2_scores, train  # noqa: E402
 
@@ -101,3 +102,21 @@ def test_r2_of_a_perfect_and_a_constant_prediction() -> None:
     np.testing.assert_allclose(r2_scores(truth, truth), 1.0)
     np.testing.assert_allclose(r2_scores(np.zeros_like(truth) + truth.mean(0), truth), 0.0,
                                atol=1e-12)
+
+
+@pytest.mark.parametrize("region", ["reye", "mouth", "head"])
+def test_the_default_recipe_is_the_shipped_networks(region: str) -> None:
+    """``mocapnet-total train --region R`` with no options trains what ships: each card's
+    architecture and recipe are TrainConfig's defaults, so its command names no option
+    beyond those the defaults already give (the cards were written before they changed)."""
+    card = json.loads((model_dir() / f"{region}.json").read_text())
+    d = TrainConfig()
+    assert (card["architecture"]["width"], card["architecture"]["depth"]) == (d.width, d.depth)
+    assert card["architecture"]["dropout"] == d.dropout
+    for key in ("lr", "batch", "epochs", "patience", "min_gain", "lr_schedule",
+                "identity_range"):
+        assert card["training"][key] == getattr(d, key), key
+    args = build_parser().parse_args(card["command"].split()[1:])
+    assert config_from(args) == replace(d, samples=args.samples)
+    assert args.samples == d.samples
+

@@ -30,7 +30,8 @@ def add(p: argparse.ArgumentParser) -> Handler:
                    help=f"hidden layer width (default {d.width})")
     p.add_argument("--depth", type=int, default=d.depth,
                    help=f"hidden dense layers, a skip every three (default {d.depth})")
-    p.add_argument("--epochs", type=int, default=d.epochs)
+    p.add_argument("--epochs", type=int, default=d.epochs,
+                   help=f"at most this many passes over the samples (default {d.epochs})")
     p.add_argument("--patience", type=int, default=d.patience,
                    help=f"stop after this many epochs without a gain (default {d.patience})")
     p.add_argument("--min-gain", type=float, default=d.min_gain, metavar="F",

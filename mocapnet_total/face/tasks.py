@@ -79,7 +79,9 @@ class TrainConfig:
     samples: int = 2**18
     held_out: int = 2**14
     seed: int = 0
-    width: int = 256  # hidden width = λ · 256; λ = width / 256 in the card
+    # the defaults are the shipped networks' recipe (their cards' "command"): half the
+    # paper's width since session 14, trained longer on a cosine schedule
+    width: int = 128  # hidden width = λ · 256; λ = width / 256 in the card
     depth: int = 9  # hidden dense layers; a skip connection every 3
     dropout: float = 0.2
     dropout_layers: int = 8
@@ -90,10 +92,10 @@ class TrainConfig:
     # project's 2-core machine; no benchmark script keeps that comparison).
     lr: float = 1e-3
     batch: int = 256
-    epochs: int = 24
-    patience: int = 3  # epochs without a gain of min_gain in held-out loss before stopping
-    min_gain: float = 0.01  # the share by which the held-out loss must fall to count
-    lr_schedule: str = "constant"  # or "cosine": annealed to 0 over ``epochs``
+    epochs: int = 60
+    patience: int = 8  # epochs without a gain of min_gain in held-out loss before stopping
+    min_gain: float = 0.002  # the share by which the held-out loss must fall to count
+    lr_schedule: str = "cosine"  # annealed to 0 over ``epochs``, or "constant"
     identity_range: float = 1.5  # the training faces' identity, uniform in ±this
     max_minutes: float = 30.0
     variant: str = DESCRIPTOR_VARIANT

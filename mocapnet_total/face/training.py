@@ -2,10 +2,12 @@
 
 The paper's encoder: dense layers with a skip connection every three layers, 20 %
 dropout up to layer 8, swish, MSE on outputs normalised to [−2, 2], Adam at 0.00017,
-at most 24 epochs with early stopping. Deviation, measured and recorded in the model
+at most 24 epochs with early stopping. Deviations, measured and recorded in the model
 card: one encoder per region emits all of its channels at once (the paper trains one
 encoder per channel, each initialised from its parent) — on this project's CPU budget a
-grouped encoder trains every channel from every sample at 1/C of the cost.
+grouped encoder trains every channel from every sample at 1/C of the cost; and the
+defaults (:class:`~mocapnet_total.face.tasks.TrainConfig`, what ships) are half the
+paper's width, Adam at 0.001 on batches of 256, up to 60 epochs on a cosine schedule.
 
 Data: the sample engine, Sobol over the region's channels; the right-eye task also reads
 every sample's left eye through the mirror (the paper's symmetry), doubling its data.
