@@ -13,8 +13,9 @@ fx = fy, so no aspect ratio ever distorts coordinates.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -59,25 +60,24 @@ def as_camera(camera: Camera | Sequence[float] | None, image_size: tuple[float, 
         return default_camera(image_size)
     if isinstance(camera, Camera):
         return camera
-    try:
-        vals = [float(v) for v in camera]
-    except (TypeError, ValueError):
-        vals = []
-    if len(vals) != 4 or not all(np.isfinite(vals)) or vals[0] <= 0 or vals[1] <= 0:
-        raise InputError(f"camera must be (fx, fy, cx, cy), finite, with positive focal "
-                         f"lengths, got {camera!r}")
-    return Camera(*vals)
+    return _checked(camera, "(fx, fy, cx, cy), finite,", camera)
 
 
 def parse_camera(text: str) -> Camera:
     """``"fx,fy,cx,cy"`` (the CLI's ``--camera``) → Camera, with a clear error."""
+    return _checked(text.split(","), "'fx,fy,cx,cy'", text)
+
+
+def _checked(values: Iterable[Any], form: str, given: object) -> Camera:
+    """Four finite numbers with positive focal lengths as a Camera, or a one-line error
+    that shows the ``form`` expected and what was ``given``."""
     try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        values = []
-    if len(values) != 4 or not all(np.isfinite(values)) or values[0] <= 0 or values[1] <= 0:
-        raise InputError(f"camera must be 'fx,fy,cx,cy' with positive focal lengths, got {text!r}")
-    return Camera(*values)
+        vals = [float(v) for v in values]
+    except (TypeError, ValueError):
+        vals = []
+    if len(vals) != 4 or not all(np.isfinite(vals)) or vals[0] <= 0 or vals[1] <= 0:
+        raise InputError(f"camera must be {form} with positive focal lengths, got {given!r}")
+    return Camera(*vals)
 
 
 def project(points: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
