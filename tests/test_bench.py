@@ -13,7 +13,7 @@ from mocapnet_total.cli import EXIT_OK, main
 from mocapnet_total.cli._common import shared_data
 from mocapnet_total.evaluate import bench
 from mocapnet_total.evaluate import fused_graph as fg
-from mocapnet_total.face.ensemble import load_region
+from mocapnet_total.face.ensemble import cpu_session, load_region
 from mocapnet_total.face.sampling import generate
 
 FRAMES = 64
@@ -79,7 +79,7 @@ def test_markdown_lists_every_stage(report: dict) -> None:
 def test_fused_graph_matches_separate_sessions() -> None:
     pts = generate(5, seed=3).points.astype(float)
     flat = fg.descriptors(pts)
-    fused = fg.cpu_session(fg.fused_graph(), 1)
+    fused = cpu_session(fg.fused_graph(), 1)
     outs = fused.run(None, {f"{c}_ensrm": flat[c] for c in fg.SHIPPED_CALLS})
     for call, got in zip(fg.SHIPPED_CALLS, outs, strict=True):
         m = load_region(call, precision="fp32")  # the fused graph is of the float32 ones

@@ -33,10 +33,10 @@ from mocapnet_total.camera import CAMERA_FROM_BVH, default_camera
 from mocapnet_total.channel_files import ChannelCsvWriter, ChannelJsonlWriter
 from mocapnet_total.compositor import CHUNK
 from mocapnet_total.cpu import auto_precision, cpu_description
-from mocapnet_total.evaluate.fused_graph import SHIPPED_CALLS, cpu_session, descriptors, fused_graph
+from mocapnet_total.evaluate.fused_graph import SHIPPED_CALLS, descriptors, fused_graph
 from mocapnet_total.face.capture import FaceCapture
 from mocapnet_total.face.descriptor import ensrm
-from mocapnet_total.face.ensemble import load_region, model_dir
+from mocapnet_total.face.ensemble import cpu_session, load_region, model_dir
 from mocapnet_total.face.rig import load_rig
 from mocapnet_total.face.sampling import SampleConfig, generate
 from mocapnet_total.face.tasks import TASKS

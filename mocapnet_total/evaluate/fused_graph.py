@@ -4,26 +4,16 @@ the three calls FaceCapture makes (#16's question: does one call beat three?).""
 from __future__ import annotations
 
 import numpy as np
-import onnxruntime as ort
 
 from mocapnet_total.face.descriptor import ensrm, ensrm_left_eye
 from mocapnet_total.face.ensemble import model_dir
 from mocapnet_total.face.tasks import TASKS
 
-__all__ = ["SHIPPED_CALLS", "cpu_session", "descriptors", "fused_graph"]
+__all__ = ["SHIPPED_CALLS", "descriptors", "fused_graph"]
 
 SHIPPED_CALLS = ("reye", "mouth", "head")
 """The network calls per batch FaceCapture makes: one reye call takes both eyes (the left
 one mirrored, stacked under the right)."""
-
-
-def cpu_session(model: bytes | str, threads: int) -> ort.InferenceSession:
-    """An onnxruntime CPU session of ``threads`` threads, quiet."""
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = threads
-    opts.inter_op_num_threads = 1
-    opts.log_severity_level = 3
-    return ort.InferenceSession(model, opts, providers=["CPUExecutionProvider"])
 
 
 def fused_graph() -> bytes:

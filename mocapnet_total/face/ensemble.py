@@ -129,18 +129,24 @@ def load_region(name: str, directory: str | Path | None = None, threads: int = 1
         if check and card.get("int8", {}).get("source_sha256") != file_sha256(onnx_path):
             raise MocapnetError(f"{path} was not made from {onnx_path.name} as it is now "
                                 f"(the card's int8 hash differs): {fix}")
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = threads
-    opts.inter_op_num_threads = 1
-    opts.log_severity_level = 3
     try:
-        session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        session = cpu_session(str(path), threads)
     except Exception as exc:  # onnxruntime raises its own types; name the file and a way out
         hint = " (or use precision 'fp32', --precision fp32)" if precision == "int8" else ""
         raise MocapnetError(f"onnxruntime {ort.__version__} cannot load {path}: "
                             f"{str(exc).splitlines()[0]}{hint}") from None
     _check_shapes(path, session, card, card_path)
     return RegionModel(name, card, session, precision)
+
+
+def cpu_session(model: bytes | str, threads: int) -> ort.InferenceSession:
+    """An onnxruntime CPU session of a graph (a path or its bytes) on ``threads``
+    threads, one at a time between nodes, quiet."""
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = threads
+    opts.inter_op_num_threads = 1
+    opts.log_severity_level = 3
+    return ort.InferenceSession(model, opts, providers=["CPUExecutionProvider"])
 
 
 def _check_shapes(path: Path, session: ort.InferenceSession, card: dict,
