@@ -13,6 +13,7 @@ fx = fy, so no aspect ratio ever distorts coordinates.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -31,12 +32,20 @@ DEFAULT_FOCAL_FACTOR = 1.0
 
 @dataclass(frozen=True)
 class Camera:
-    """Pinhole intrinsics in pixels."""
+    """Pinhole intrinsics in pixels: finite, with positive focal lengths (checked here, so
+    that a bad camera is a one-line error where it is made, not a failure deep in the face
+    stage)."""
 
     fx: float
     fy: float
     cx: float
     cy: float
+
+    def __post_init__(self) -> None:
+        values = (self.fx, self.fy, self.cx, self.cy)
+        if not _valid(values):
+            raise InputError(f"camera must be (fx, fy, cx, cy), finite, with positive focal "
+                             f"lengths, got {values!r}")
 
     def as_array(self) -> np.ndarray:
         return np.array([self.fx, self.fy, self.cx, self.cy])
@@ -54,10 +63,14 @@ def default_camera(image_size: tuple[float, float]) -> Camera:
 
 def as_camera(camera: Camera | Sequence[float] | None, image_size: tuple[float, float]
               ) -> Camera:
-    """The camera a caller gave (a :class:`Camera`, or ``(fx, fy, cx, cy)``), checked,
-    or :func:`default_camera` of ``image_size`` when none."""
-    if camera is None:
-        return default_camera(image_size)
+    """The camera a caller gave (see :func:`checked_camera`), or :func:`default_camera` of
+    ``image_size`` when none."""
+    return default_camera(image_size) if camera is None else checked_camera(camera)
+
+
+def checked_camera(camera: Camera | Sequence[float]) -> Camera:
+    """A :class:`Camera` (checked when it was made) or ``(fx, fy, cx, cy)`` as a Camera, or
+    a one-line error."""
     if isinstance(camera, Camera):
         return camera
     return _checked(camera, "(fx, fy, cx, cy), finite,", camera)
@@ -75,9 +88,18 @@ def _checked(values: Iterable[Any], form: str, given: object) -> Camera:
         vals = [float(v) for v in values]
     except (TypeError, ValueError):
         vals = []
-    if len(vals) != 4 or not all(np.isfinite(vals)) or vals[0] <= 0 or vals[1] <= 0:
+    if not _valid(vals):
         raise InputError(f"camera must be {form} with positive focal lengths, got {given!r}")
     return Camera(*vals)
+
+
+def _valid(values: Sequence[Any]) -> bool:
+    """Four finite numbers, the first two (the focal lengths) positive."""
+    try:
+        return (len(values) == 4 and all(math.isfinite(v) for v in values)
+                and values[0] > 0 and values[1] > 0)
+    except TypeError:  # not numbers
+        return False
 
 
 def project(points: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:

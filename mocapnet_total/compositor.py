@@ -20,7 +20,7 @@ import itertools
 import queue
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import ExitStack, contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -30,8 +30,8 @@ import numpy as np
 
 from mocapnet_total.armature import Armature
 from mocapnet_total.bvh import default_armature
-from mocapnet_total.camera import Camera, default_camera
-from mocapnet_total.errors import InputError
+from mocapnet_total.camera import Camera, checked_camera, default_camera
+from mocapnet_total.errors import InputError, check_count
 from mocapnet_total.face.capture import FaceCapture
 from mocapnet_total.progress import progress as progress_bar
 from mocapnet_total.safe_write import check_new
@@ -100,6 +100,24 @@ class CaptureSettings:
     image_size: tuple[int, int] | None = None  # for landmark files that carry none
     image_every: int = 1  # the Rerun recording's input image every N-th frame
 
+    def __post_init__(self) -> None:
+        """A library caller's mistake is a one-line error here, before any input is opened
+        (the CLI's parsers check the same); the policy, refine and precision are
+        FaceCapture's to check."""
+        object.__setattr__(self, "parts", check_parts(self.parts))
+        if self.armature not in ("mocapnet", "person"):
+            raise InputError(f"armature must be 'mocapnet' or 'person', got {self.armature!r}")
+        if self.camera is not None:  # kept as plain floats, as as_dict writes them
+            c = checked_camera(self.camera)
+            object.__setattr__(self, "camera", tuple(float(v) for v in c.as_array()))
+        check_count("image_every", self.image_every)
+        if self.image_size is not None:
+            size = self.image_size
+            if not isinstance(size, Sequence) or len(size) != 2:
+                raise InputError(f"image_size must be (width, height), got {size!r}")
+            object.__setattr__(self, "image_size", (check_count("image_size's width", size[0]),
+                                                    check_count("image_size's height", size[1])))
+
     def as_dict(self) -> dict[str, Any]:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
@@ -147,7 +165,7 @@ def capture_file(path: str | Path, outputs: Outputs, settings: CaptureSettings |
     settings = settings.for_input(path)
     if settings.armature == "person":
         outputs = replace(outputs, bvh_person=True)
-    camera = Camera(*settings.camera) if settings.camera else None
+    camera = checked_camera(settings.camera) if settings.camera else None
     with open_source(path, settings.image_size,
                      holistic=bool({"body", "hands"} & set(parts))) as source:
         if source.count == 0:  # a landmark file with a header and nothing after it

@@ -6,6 +6,7 @@ so a user never sees a traceback for bad input.
 
 from __future__ import annotations
 
+import numbers
 from os import PathLike
 
 
@@ -39,3 +40,11 @@ class BvhError(InputError):
 
 class LandmarkFileError(InputError):
     """A landmark file (.pts, OpenPose JSON, MocapNET CSV, project JSONL) that is malformed."""
+
+
+def check_count(name: str, value: object, least: int = 1) -> int:
+    """``value`` as an int if it is a whole number ≥ ``least`` (numpy's ints too; not a
+    bool, nor a float that happens to be whole), else an InputError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < least:
+        raise InputError(f"{name} must be a whole number ≥ {least}, got {value!r}")
+    return int(value)

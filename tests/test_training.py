@@ -93,7 +93,7 @@ def test_the_cards_command_repeats_the_recipe(tmp_path: Path) -> None:
     assert card["training"]["lr_schedule"] == "cosine"
     assert card["training"]["identity_range"] == 0.0
     args.identity_range = -1.0
-    with pytest.raises(MocapnetError, match="identity-range"):
+    with pytest.raises(MocapnetError, match=r"identity_range must be ≥ 0, got -1\.0"):
         config_from(args)
 
 

@@ -28,15 +28,33 @@ def size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def positive_int(text: str) -> int:
-    """argparse type for counts such as ``--every N``: a whole number ≥ 1."""
+def _whole_number(least: int, expected: str) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            n = least - 1
+        if n < least:
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return n
+    return parse
+
+
+positive_int = _whole_number(1, "a positive whole number")
+"""argparse type for counts such as ``--every N``: a whole number ≥ 1."""
+whole_number = _whole_number(0, "a whole number ≥ 0")
+"""argparse type for counts where 0 means none, such as ``--refine N``."""
+
+
+def non_negative(text: str) -> float:
+    """argparse type for amounts such as ``--noise F``: a finite number ≥ 0."""
     try:
-        n = int(text)
+        x = float(text)
     except ValueError:
-        n = 0
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {text!r}")
-    return n
+        x = -1.0
+    if not 0.0 <= x < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number ≥ 0, got {text!r}")
+    return x
 
 
 def precision_option(p: argparse.ArgumentParser) -> None:

@@ -8,7 +8,14 @@ from contextlib import nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from mocapnet_total.cli._common import EXIT_OK, Handler, positive_int, precision_option, size
+from mocapnet_total.cli._common import (
+    EXIT_OK,
+    Handler,
+    positive_int,
+    precision_option,
+    size,
+    whole_number,
+)
 from mocapnet_total.errors import MocapnetError
 
 if TYPE_CHECKING:
@@ -63,7 +70,7 @@ def capture_options(p: argparse.ArgumentParser, viewer: bool = True) -> None:
                    help="the gaze channels as the networks give them: no One Euro filter "
                         "(on by default for video; a fixation's gaze is single-frame noise "
                         "around a still value)")
-    p.add_argument("--refine", type=int, default=0, metavar="N",
+    p.add_argument("--refine", type=whole_number, default=0, metavar="N",
                    help="refine each frame by N rig least-squares evaluations from the "
                         "network's answer: much better head pose and jaw, at tens of times "
                         "the networks' cost (on stills 6 get what 30 do; on video 3 do, "

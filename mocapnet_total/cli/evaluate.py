@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from mocapnet_total.cli._common import Handler, precision_option, print_and_save, size
+from mocapnet_total.cli._common import (
+    Handler,
+    non_negative,
+    positive_int,
+    precision_option,
+    print_and_save,
+    size,
+    whole_number,
+)
 from mocapnet_total.errors import MocapnetError
 
 HELP = "accuracy reports: rig fit, synthetic, real faces"
@@ -25,12 +33,12 @@ def add(p: argparse.ArgumentParser) -> Handler:
                    help="image size where no image or header gives it")
     p.add_argument("--camera", metavar="fx,fy,cx,cy", help="intrinsics (default: f = larger "
                    "image side, centred)")
-    p.add_argument("--n", type=int, default=2000,
+    p.add_argument("--n", type=positive_int, default=2000,
                    help="synthetic: held-out faces per noise level (default 2000)")
-    p.add_argument("--noise", type=float, nargs="+", metavar="F",
+    p.add_argument("--noise", type=non_negative, nargs="+", metavar="F",
                    help="synthetic: noise levels as fractions of d_outer (default "
                         "0 0.01 0.015 0.02 0.04)")
-    p.add_argument("--refine", type=int, default=0, metavar="N",
+    p.add_argument("--refine", type=whole_number, default=0, metavar="N",
                    help="synthetic, real: also evaluate FaceCapture(refine=N)")
     p.add_argument("--refine-for", choices=["pose", "armature"], default="pose",
                    help="with --refine: what the refinement fits (see capture --help)")

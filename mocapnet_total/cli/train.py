@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from mocapnet_total.cli._common import EXIT_OK, Handler
+from mocapnet_total.cli._common import EXIT_OK, Handler, non_negative, positive_int, whole_number
 from mocapnet_total.errors import MocapnetError
 
 if TYPE_CHECKING:
@@ -21,18 +21,18 @@ def add(p: argparse.ArgumentParser) -> Handler:
 
     d = TrainConfig()
     p.add_argument("--region", choices=["reye", "mouth", "head", "all"], required=True)
-    p.add_argument("--samples", type=int, default=d.samples,
+    p.add_argument("--samples", type=positive_int, default=d.samples,
                    help=f"synthetic samples (default {d.samples}; the eye reads both eyes)")
     p.add_argument("--out", default="models", metavar="DIR",
                    help="where <region>.onnx and <region>.json go (default ./models)")
     p.add_argument("--seed", type=int, default=d.seed)
-    p.add_argument("--width", type=int, default=d.width,
+    p.add_argument("--width", type=positive_int, default=d.width,
                    help=f"hidden layer width (default {d.width})")
-    p.add_argument("--depth", type=int, default=d.depth,
+    p.add_argument("--depth", type=positive_int, default=d.depth,
                    help=f"hidden dense layers, a skip every three (default {d.depth})")
-    p.add_argument("--epochs", type=int, default=d.epochs,
+    p.add_argument("--epochs", type=positive_int, default=d.epochs,
                    help=f"at most this many passes over the samples (default {d.epochs})")
-    p.add_argument("--patience", type=int, default=d.patience,
+    p.add_argument("--patience", type=whole_number, default=d.patience,
                    help=f"stop after this many epochs without a gain (default {d.patience})")
     p.add_argument("--min-gain", type=float, default=d.min_gain, metavar="F",
                    help="the share by which the held-out loss must fall to count as a gain "
@@ -40,12 +40,13 @@ def add(p: argparse.ArgumentParser) -> Handler:
     p.add_argument("--schedule", choices=["constant", "cosine"], default=d.lr_schedule,
                    help="learning rate: constant, or annealed to 0 over --epochs "
                         f"(default {d.lr_schedule})")
-    p.add_argument("--identity-range", type=float, default=d.identity_range, metavar="F",
+    p.add_argument("--identity-range", type=non_negative, default=d.identity_range, metavar="F",
                    help="training faces' identity coefficients uniform in ±F (default "
                         f"{d.identity_range:g}; 0: the mean face alone)")
     p.add_argument("--max-minutes", type=float, default=d.max_minutes,
                    help="stop a region's training after this long")
-    p.add_argument("--threads", type=int, default=0, help="torch CPU threads (default all)")
+    p.add_argument("--threads", type=whole_number, default=0,
+                   help="torch CPU threads (default all)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     return run
 
@@ -54,9 +55,6 @@ def config_from(args: argparse.Namespace) -> TrainConfig:
     """The training recipe the options ask for (what the card's ``command`` repeats)."""
     from mocapnet_total.face.tasks import TrainConfig
 
-    if args.identity_range < 0 or not 0 <= args.min_gain < 1:
-        raise MocapnetError(f"--identity-range must be ≥ 0 and --min-gain in [0, 1), got "
-                            f"{args.identity_range:g} and {args.min_gain:g}")
     return TrainConfig(samples=args.samples, seed=args.seed, epochs=args.epochs,
                        max_minutes=args.max_minutes, width=args.width, depth=args.depth,
                        patience=args.patience, min_gain=args.min_gain,
@@ -64,6 +62,7 @@ def config_from(args: argparse.Namespace) -> TrainConfig:
 
 
 def run(args: argparse.Namespace) -> int:
+    config = config_from(args)  # a recipe that cannot train is refused first
     try:
         import torch
     except ImportError:
@@ -74,7 +73,6 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads or os.cpu_count() or 1)
     out = Path(args.out)
     regions = ["reye", "mouth", "head"] if args.region == "all" else [args.region]
-    config = config_from(args)
     for region in regions:
         card = train(region, config, out_dir=out, progress=not args.quiet).card
         width = max(len(c) for c in card["r2"])

@@ -33,6 +33,7 @@ from mocapnet_total.camera import CAMERA_FROM_BVH, default_camera
 from mocapnet_total.channel_files import ChannelCsvWriter, ChannelJsonlWriter
 from mocapnet_total.compositor import CHUNK
 from mocapnet_total.cpu import auto_precision, cpu_description
+from mocapnet_total.errors import check_count
 from mocapnet_total.evaluate.fused_graph import SHIPPED_CALLS, descriptors, fused_graph
 from mocapnet_total.face.capture import FaceCapture
 from mocapnet_total.face.descriptor import ensrm
@@ -269,6 +270,9 @@ def run(frames: int = 5000, calls: int = 500, video: str | Path | None = None,
         detector_frames: int = 30, rerun_frames: int = 1000,
         stages: Sequence[str] = ("detector", "rerun")) -> dict:
     """Every measurement, as one report; ``stages`` switches the optional ones on."""
+    for name, value in (("frames", frames), ("calls", calls),
+                        ("detector_frames", detector_frames), ("rerun_frames", rerun_frames)):
+        check_count(name, value)
     cfg = SampleConfig(image_long_side=(1280, 1280), focal=(1.0, 1.0), noise=(0.01, 0.01))
     s = generate(frames, seed=5, config=cfg)
     pts = s.points.astype(float)

@@ -32,7 +32,7 @@ from threadpoolctl import ThreadpoolController
 
 from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, as_camera
 from mocapnet_total.cpu import auto_precision
-from mocapnet_total.errors import InputError, MocapnetError
+from mocapnet_total.errors import InputError, MocapnetError, check_count
 from mocapnet_total.face import channels as ch
 from mocapnet_total.face.channels import REGIONS
 from mocapnet_total.face.descriptor import MAX_MISSING, RegionDescriptor, ensrm_parts, joined
@@ -195,7 +195,7 @@ class FaceCapture:
         self.policy, self.eyes_together = policy, eyes_together
         if refine_for not in ("pose", "armature"):
             raise InputError(f"refine_for must be 'pose' or 'armature', got {refine_for!r}")
-        self.refine, self.refine_for = int(refine), refine_for
+        self.refine, self.refine_for = check_count("refine", refine, 0), refine_for
         # the refinement fits the person's identity itself, from the networks' answer
         self.person = bool(person) and self.refine == 0
         # video only: a still's fit would take the unknown face's shape for expression

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mocapnet_total.errors import InputError, check_count
 from mocapnet_total.face import channels as ch
 from mocapnet_total.face.regions import HEAD, MOUTH, REYE, Region
 
@@ -99,6 +100,24 @@ class TrainConfig:
     identity_range: float = 1.5  # the training faces' identity, uniform in ±this
     max_minutes: float = 30.0
     variant: str = DESCRIPTOR_VARIANT
+
+    def __post_init__(self) -> None:
+        """A recipe that cannot train is a one-line error before any sample is made."""
+        for name, least in (("samples", 1), ("held_out", 1), ("width", 1), ("depth", 1),
+                            ("dropout_layers", 0), ("batch", 1), ("epochs", 1),
+                            ("patience", 0)):
+            check_count(f"training's {name}", getattr(self, name), least)
+        for name, ok, rule in (
+                ("dropout", 0 <= self.dropout < 1, "in [0, 1)"),
+                ("min_gain", 0 <= self.min_gain < 1, "in [0, 1)"),
+                ("lr", 0 < self.lr < float("inf"), "> 0"),
+                ("identity_range", 0 <= self.identity_range < float("inf"), "≥ 0"),
+                ("max_minutes", self.max_minutes > 0, "> 0"),
+                ("lr_schedule", self.lr_schedule in ("constant", "cosine"),
+                 "'constant' or 'cosine'")):
+            if not ok:
+                raise InputError(f"training's {name} must be {rule}, got "
+                                 f"{getattr(self, name)!r}")
 
 
 R2_GOALS = {"reye": 0.98, "mouth": 0.95, "head": 0.95}
