@@ -56,7 +56,7 @@ class Camera:
 
 def default_camera(image_size: tuple[float, float]) -> Camera:
     """The camera assumed when none is given: f = larger image side, centred principal point."""
-    w, h = _check_size(image_size)
+    w, h = check_image_size(image_size)
     f = DEFAULT_FOCAL_FACTOR * max(w, h)
     return Camera(f, f, w / 2.0, h / 2.0)
 
@@ -116,7 +116,8 @@ def project(points: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
     return np.stack([u, v], axis=-1)
 
 
-def _check_size(image_size: tuple[float, float]) -> tuple[float, float]:
+def check_image_size(image_size: tuple[float, float]) -> tuple[float, float]:
+    """``(width, height)`` as two positive finite floats, or a one-line InputError."""
     try:
         w, h = (float(v) for v in image_size)
     except (TypeError, ValueError):

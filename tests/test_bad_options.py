@@ -100,6 +100,20 @@ def test_a_training_recipe_that_cannot_train_is_refused_before_training(
                  id="face-capture-refine"),
     pytest.param(lambda: _face_capture(refine=2.5), "refine must be a whole number ≥ 0",
                  id="face-capture-refine-float"),
+    pytest.param(lambda: _face_capture(threads=0), "threads must be a whole number ≥ 1, got 0",
+                 id="face-capture-threads"),
+    pytest.param(lambda: _face_capture(max_missing=2.0), "max_missing must lie in [0, 1]",
+                 id="face-capture-max-missing"),
+    pytest.param(lambda: _process(image_size=(640,)),
+                 "image_size must be (width, height), got (640,)", id="process-size-one-number"),
+    pytest.param(lambda: _process(image_size="640x360"), "image_size must be (width, height)",
+                 id="process-size-text"),
+    pytest.param(lambda: _process(timestamps=[float("nan")] * 72),
+                 "timestamps must be finite seconds, one a frame (72 frames), got [nan nan",
+                 id="process-nan-timestamps"),
+    pytest.param(lambda: _process(timestamps=[0.0, 0.033]),
+                 "timestamps must be finite seconds, one a frame (72 frames), got [0.0 0.033]",
+                 id="process-too-few-timestamps"),
     pytest.param(lambda: _train_config(samples=0),
                  "training's samples must be a whole number ≥ 1, got 0", id="train-samples"),
     pytest.param(lambda: _train_config(lr_schedule="step"),
@@ -168,6 +182,13 @@ def _face_capture(**kw):
     from mocapnet_total import FaceCapture
 
     return FaceCapture(**kw)
+
+
+def _process(image_size: object = (640, 360), timestamps: object = None):
+    from mocapnet_total.sources import read_landmarks
+
+    points = read_landmarks(SAMPLE).face
+    return _face_capture().process_batch(points, image_size, None, timestamps)
 
 
 def _train_config(**kw):

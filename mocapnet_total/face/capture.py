@@ -30,7 +30,7 @@ from typing import Literal
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, as_camera
+from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, as_camera, check_image_size
 from mocapnet_total.cpu import auto_precision
 from mocapnet_total.errors import InputError, MocapnetError, check_count
 from mocapnet_total.face import channels as ch
@@ -60,6 +60,7 @@ from mocapnet_total.face.tasks import (
 )
 from mocapnet_total.landmarks import N_FACE, OCCLUSION_THRESHOLD, check_points, occlude_far_points
 from mocapnet_total.smoothing import GAZE_FILTER, OneEuro, OneEuroConfig
+from mocapnet_total.textio import count
 
 __all__ = ["DEFAULT_TRANSLATION", "FaceBatch", "FaceCapture", "FaceResult", "Policy",
            "RefineFor", "gaze_target"]
@@ -71,6 +72,22 @@ _PIECE = 512  # frames: the eye and mouth networks' unit of work in the pool
 _RegionOutputs = dict[str, tuple[RegionDescriptor, np.ndarray, np.ndarray]]
 """Per region: its descriptors, the frames it ran on, (N, C) degrees."""
 _BLAS = ThreadpoolController()
+
+
+def _check_times(timestamps: Sequence[float] | np.ndarray | None, n: int) -> np.ndarray | None:
+    """``timestamps`` as ``n`` finite seconds, or an InputError (a NaN time made the
+    filters' values NaN)."""
+    if timestamps is None:
+        return None
+    try:
+        t = np.asarray(timestamps, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        t = np.zeros(0)
+    if len(t) != n or not np.isfinite(t).all():
+        given = np.array2string(np.asarray(timestamps, dtype=object), threshold=6)
+        raise InputError(f"timestamps must be finite seconds, one a frame "
+                         f"({count(n, 'frame')}), got {given}")
+    return t
 
 
 def _one_blas_thread() -> AbstractContextManager[object]:
@@ -189,8 +206,9 @@ class FaceCapture:
                  expression_fit: bool = True) -> None:
         if policy not in ("hold", "neutral"):
             raise InputError(f"policy must be 'hold' or 'neutral', got {policy!r}")
-        if not 0.0 <= threshold <= 1.0:
-            raise InputError(f"threshold must lie in [0, 1], got {threshold!r}")
+        for name, share in (("threshold", threshold), ("max_missing", max_missing)):
+            if not 0.0 <= share <= 1.0:
+                raise InputError(f"{name} must lie in [0, 1], got {share!r}")
         self.threshold, self.max_missing = float(threshold), float(max_missing)
         self.policy, self.eyes_together = policy, eyes_together
         if refine_for not in ("pose", "armature"):
@@ -209,9 +227,10 @@ class FaceCapture:
         self.precision: Precision = precision
         self.models: dict[str, RegionModel] = {
             name: load_region(name, models_dir, 1, precision) for name in TASKS}
-        self._pool = (ThreadPoolExecutor(min(int(threads), len(TASKS)),
+        threads = check_count("threads", threads)
+        self._pool = (ThreadPoolExecutor(min(threads, len(TASKS)),
                                          thread_name_prefix="facecapture")
-                      if int(threads) > 1 else None)
+                      if threads > 1 else None)
         for name, model in self.models.items():
             size = model.card.get("descriptor", {}).get("size")
             stale_head = name == "head" and model.card.get("target") != HEAD_TARGET
@@ -286,8 +305,10 @@ class FaceCapture:
                        timestamps: Sequence[float] | np.ndarray | None) -> FaceBatch:
         # points more than an image size outside the image are mistakes, not a face
         # partly out of frame: occluded, as the file readers do (landmarks.far_outside)
-        pts, _ = occlude_far_points(check_points(points, self.threshold), image_size)
+        pts = check_points(points, self.threshold)
         n = len(pts)
+        times = _check_times(timestamps, n)
+        pts, _ = occlude_far_points(pts, check_image_size(image_size))
         cam = as_camera(camera, image_size)
         intr = np.repeat(cam.as_array()[None], n, axis=0)
         values = np.zeros((n, len(self.channel_names)))
@@ -361,8 +382,7 @@ class FaceCapture:
         # 7. smoothing over time (refined values included), then the head's pose from it;
         # else, on video, the gaze's filter alone
         # without timestamps, 30 fps counted from reset(), so any batch split agrees
-        times = ((self._frames + np.arange(n, dtype=float)) / 30.0 if timestamps is None
-                 else np.asarray(timestamps, dtype=float))
+        times = (self._frames + np.arange(n, dtype=float)) / 30.0 if times is None else times
         self._frames += n
         if self._smoothing is not None:
             values = self._smoothing.run(values, times)
