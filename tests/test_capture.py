@@ -243,6 +243,31 @@ def test_gaze_target_hits_a_screen_in_front_and_misses_behind(fc: FaceCapture,
     assert gaze_target(r, tri)["right"] is None
 
 
+def test_a_gaze_target_triangle_as_a_tuple_is_a_triangle_and_bad_targets_are_refused(
+        fc: FaceCapture, faces: np.ndarray) -> None:
+    """Three corners given as a tuple were read as a plane (point, normal), the third
+    corner ignored: a triangle far off to the side then 'hit'."""
+    r = fc.process(faces[0], SIZE)
+    z = r.head_translation[2] / 2
+    corners = ((10.0, 10.0, z), (10.1, 10.0, z), (10.0, 10.1, z))
+    assert gaze_target(r, corners) == gaze_target(r, np.array(corners)) == {
+        "right": None, "left": None}
+    # a screen-sized triangle around where the right eye's ray meets that plane: a hit
+    hit = gaze_target(r, (np.array([0.0, 0.0, z]), np.array([0.0, 0.0, 1.0])))["right"]
+    assert hit is not None
+    x, y = hit[:2]
+    big = ((x - 1, y - 1, z), (x + 2, y - 1, z), (x - 1, y + 2, z))
+    assert np.allclose(gaze_target(r, big)["right"], hit)
+    for bad, words in [((np.zeros(3), np.zeros(3)), "has no normal"),
+                       (np.zeros((3, 3)), "triangle without area"),
+                       ((np.array([0.0, 0.0, np.nan]), np.array([0.0, 0.0, 1.0])), "finite"),
+                       ((np.zeros(2), np.ones(2)), "a plane (point (3,), normal (3,))"),
+                       (np.zeros((4, 3)), "or a triangle (3, 3) of points")]:
+        with pytest.raises(InputError) as info:
+            gaze_target(r, bad)
+        assert words in str(info.value) and "\n" not in str(info.value)
+
+
 def test_shipped_models_run_with_onnxruntime_alone_no_torch() -> None:
     """A user without the train extra: torch cannot even be imported, capture still runs."""
     import subprocess

@@ -10,6 +10,7 @@ import numpy as np
 from mocapnet_total.camera import CAMERA_FROM_BVH
 from mocapnet_total.errors import InputError
 from mocapnet_total.face.rig import load_rig
+from mocapnet_total.textio import one_line
 
 
 class FaceResult(Protocol):
@@ -32,15 +33,7 @@ def gaze_target(result: FaceResult, surface: np.ndarray | tuple) -> dict[str, np
     centres_local = rig.positions[list(rig.eye_centres)]
     centres = (centres_local - rig.head_origin) @ CAMERA_FROM_BVH.T / 100.0
     origins = centres @ result.head_rotation.T + result.head_translation
-    s = np.asarray(surface[0] if isinstance(surface, tuple) else surface, dtype=float)
-    if isinstance(surface, tuple):
-        point, normal = s, np.asarray(surface[1], dtype=float)
-        tri = None
-    else:
-        if s.shape != (3, 3):
-            raise InputError(f"a triangle is (3, 3) points, got shape {s.shape}")
-        tri = s
-        point, normal = s[0], np.cross(s[1] - s[0], s[2] - s[0])
+    point, normal, tri = _surface(surface)
     out: dict[str, np.ndarray | None] = {}
     for k, side in enumerate(("right", "left")):
         d = result.gaze[side]
@@ -58,6 +51,33 @@ def gaze_target(result: FaceResult, surface: np.ndarray | tuple) -> dict[str, np
             continue
         out[side] = hit
     return out
+
+
+def _surface(surface: np.ndarray | tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """A plane ``(point, normal)`` (a pair) or a triangle (three points) as its point,
+    normal and corners (None for a plane), or a one-line error. (A triangle given as a
+    tuple of three points used to be read as a plane, its third corner ignored.)"""
+    tri = None
+    try:
+        if isinstance(surface, tuple) and len(surface) == 2:
+            point, normal = (np.asarray(v, dtype=float) for v in surface)
+            ok = point.shape == normal.shape == (3,)
+        else:
+            tri = np.asarray(surface, dtype=float)
+            ok = tri.shape == (3, 3)
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise InputError("a gaze target is a plane (point (3,), normal (3,)) or a triangle "
+                         f"(3, 3) of points, got {one_line(repr(surface))}")
+    if tri is not None:
+        point, normal = tri[0], np.cross(tri[1] - tri[0], tri[2] - tri[0])
+    if not (np.isfinite(point).all() and np.isfinite(normal).all()):
+        raise InputError(f"a gaze target's points must be finite, got {one_line(repr(surface))}")
+    if not np.linalg.norm(normal) > 0:
+        raise InputError("a gaze target's plane has no normal (a zero normal, or a "
+                         "triangle without area)")
+    return point, normal, tri
 
 
 def _in_triangle(p: np.ndarray, tri: np.ndarray) -> bool:
