@@ -43,7 +43,11 @@ class Camera:
 
     def __post_init__(self) -> None:
         values = (self.fx, self.fy, self.cx, self.cy)
-        if not _valid(values):
+        try:
+            ok = all(math.isfinite(v) for v in values) and self.fx > 0 and self.fy > 0
+        except TypeError:  # not numbers
+            ok = False
+        if not ok:
             raise InputError(f"camera must be (fx, fy, cx, cy), finite, with positive focal "
                              f"lengths, got {values!r}")
 
@@ -84,22 +88,11 @@ def parse_camera(text: str) -> Camera:
 def _checked(values: Iterable[Any], form: str, given: object) -> Camera:
     """Four finite numbers with positive focal lengths as a Camera, or a one-line error
     that shows the ``form`` expected and what was ``given``."""
-    try:
-        vals = [float(v) for v in values]
-    except (TypeError, ValueError):
-        vals = []
-    if not _valid(vals):
-        raise InputError(f"camera must be {form} with positive focal lengths, got {given!r}")
-    return Camera(*vals)
-
-
-def _valid(values: Sequence[Any]) -> bool:
-    """Four finite numbers, the first two (the focal lengths) positive."""
-    try:
-        return (len(values) == 4 and all(math.isfinite(v) for v in values)
-                and values[0] > 0 and values[1] > 0)
-    except TypeError:  # not numbers
-        return False
+    try:  # Camera checks the four numbers; a count other than four is a TypeError
+        return Camera(*(float(v) for v in values))
+    except (TypeError, ValueError):  # InputError is a ValueError
+        raise InputError(f"camera must be {form} with positive focal lengths, "
+                         f"got {given!r}") from None
 
 
 def project(points: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:

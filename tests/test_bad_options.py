@@ -32,7 +32,8 @@ SAMPLE = REPO / "samples" / "landmarks" / "single_face.jsonl.gz"  # 72 frames, 6
                  "argument --noise: expected a finite number ≥ 0, got '-1'", id="evaluate-noise"),
     pytest.param(["evaluate", "synthetic", "--refine", "-2"],
                  "argument --refine: expected a whole number ≥ 0", id="evaluate-refine"),
-    pytest.param(["bench", "--rerun-frames", "0"],
+    pytest.param(["bench", "--rerun-frames", "0", "--frames", "8", "--calls", "8", "--skip",
+                  "detector"],
                  "argument --rerun-frames: expected a positive whole number", id="bench-rerun"),
     pytest.param(["bench", "--frames", "many"],
                  "argument --frames: expected a positive whole number, got 'many'",
@@ -67,7 +68,9 @@ def test_an_option_out_of_range_is_a_usage_error_before_anything_runs(
 def test_a_training_recipe_that_cannot_train_is_refused_before_training(
         option: str, value: str, tmp_path: Path, capsys: pytest.CaptureFixture[str],
         words: str) -> None:
-    code = main(["train", "--region", "mouth", option, value, "--out", str(tmp_path / "m")])
+    # a tiny recipe, so that a regression trains for seconds and fails, not for minutes
+    code = main(["train", "--region", "mouth", option, value, "--samples", "64", "--epochs",
+                 "1", "--width", "8", "--depth", "1", "-q", "--out", str(tmp_path / "m")])
     err = capsys.readouterr().err.strip()
     assert code == 1 and err == f"mocapnet-total: error: {words}", err
     assert not (tmp_path / "m").exists()
