@@ -165,7 +165,7 @@ def capture_file(path: str | Path, outputs: Outputs, settings: CaptureSettings |
     settings = settings.for_input(path)
     if settings.armature == "person":
         outputs = replace(outputs, bvh_person=True)
-    camera = checked_camera(settings.camera) if settings.camera else None
+    camera = Camera(*settings.camera) if settings.camera else None  # checked in __post_init__
     with open_source(path, settings.image_size,
                      holistic=bool({"body", "hands"} & set(parts))) as source:
         if source.count == 0:  # a landmark file with a header and nothing after it
