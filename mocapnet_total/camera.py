@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from mocapnet_total.errors import InputError
+from mocapnet_total.errors import InputError, shown
 
 CAMERA_FROM_BVH = np.diag([1.0, -1.0, -1.0])
 """Rotation taking BVH world axes (y up, z towards the camera) to OpenCV camera axes."""
@@ -49,7 +49,7 @@ class Camera:
             ok = False
         if not ok:
             raise InputError(f"camera must be (fx, fy, cx, cy), finite, with positive focal "
-                             f"lengths, got {values!r}")
+                             f"lengths, got {shown(values)}")
 
     def as_array(self) -> np.ndarray:
         return np.array([self.fx, self.fy, self.cx, self.cy])
@@ -92,7 +92,7 @@ def _checked(values: Iterable[Any], form: str, given: object) -> Camera:
         return Camera(*(float(v) for v in values))
     except (TypeError, ValueError):  # InputError is a ValueError
         raise InputError(f"camera must be {form} with positive focal lengths, "
-                         f"got {given!r}") from None
+                         f"got {shown(given)}") from None
 
 
 def project(points: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
@@ -114,7 +114,7 @@ def check_image_size(image_size: tuple[float, float]) -> tuple[float, float]:
     try:
         w, h = (float(v) for v in image_size)
     except (TypeError, ValueError):
-        raise InputError(f"image_size must be (width, height), got {image_size!r}") from None
+        raise InputError(f"image_size must be (width, height), got {shown(image_size)}") from None
     if not (np.isfinite(w) and np.isfinite(h) and w > 0 and h > 0):
-        raise InputError(f"image_size must be positive, got {image_size!r}")
+        raise InputError(f"image_size must be positive, got {shown(image_size)}")
     return w, h

@@ -31,7 +31,7 @@ import numpy as np
 from mocapnet_total.armature import Armature
 from mocapnet_total.bvh import default_armature
 from mocapnet_total.camera import Camera, checked_camera, default_camera
-from mocapnet_total.errors import InputError, check_count
+from mocapnet_total.errors import InputError, check_count, shown
 from mocapnet_total.face.capture import FaceCapture
 from mocapnet_total.progress import progress as progress_bar
 from mocapnet_total.safe_write import check_new
@@ -114,7 +114,7 @@ class CaptureSettings:
         if self.image_size is not None:
             size = self.image_size
             if not isinstance(size, Sequence) or len(size) != 2:
-                raise InputError(f"image_size must be (width, height), got {size!r}")
+                raise InputError(f"image_size must be (width, height), got {shown(size)}")
             object.__setattr__(self, "image_size", (check_count("image_size's width", size[0]),
                                                     check_count("image_size's height", size[1])))
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 import numbers
 from os import PathLike
 
+import numpy as np
+
 
 class MocapnetError(Exception):
     """Base class of every error the project raises on purpose."""
@@ -46,5 +48,17 @@ def check_count(name: str, value: object, least: int = 1) -> int:
     """``value`` as an int if it is a whole number ≥ ``least`` (numpy's ints too; not a
     bool, nor a float that happens to be whole), else an InputError naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < least:
-        raise InputError(f"{name} must be a whole number ≥ {least}, got {value!r}")
+        raise InputError(f"{name} must be a whole number ≥ {least}, got {shown(value)}")
     return int(value)
+
+
+def shown(value: object) -> str:
+    """``repr(value)`` with numpy's numbers as plain ones, for a message: ``(0.0, 1)``
+    where numpy 2 would show ``(np.float64(0.0), 1)``."""
+    def plain(v: object) -> object:
+        if isinstance(v, np.generic | np.ndarray):
+            return v.tolist()
+        if isinstance(v, tuple | list):
+            return type(v)(plain(x) for x in v)
+        return v
+    return repr(plain(value))

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mocapnet_total.errors import InputError
+from mocapnet_total.errors import InputError, shown
 
 OCCLUSION_THRESHOLD = 0.4
 """Paper: a 2D point with confidence below 0.4 counts as occluded (everywhere: the
@@ -157,7 +157,7 @@ def check_points(points: object, threshold: float = OCCLUSION_THRESHOLD) -> np.n
     if not in_range.all():
         f, p = np.argwhere(~in_range)[0]
         raise InputError(f"confidence must lie in [0, 1]: frame {f}, point {p} has "
-                         f"{conf[f, p]!r}")
+                         f"{shown(conf[f, p])}")
     if np.isfinite(pts[..., :2].sum()):  # the common case: every coordinate finite
         return pts
     bad = (conf >= threshold) & ~np.isfinite(pts[..., :2]).all(axis=-1)

@@ -318,11 +318,12 @@ def test_points_far_outside_the_image_are_occluded(tmp_path: Path, which: str,
 # --------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize(("change", "words"), [
-    pytest.param(lambda p: p.__setitem__((36, 2), np.nan), "confidence must lie in [0, 1]",
-                 id="nan-confidence"),
-    pytest.param(lambda p: p.__setitem__((36, 2), np.inf), "confidence must lie in [0, 1]",
-                 id="inf-confidence"),
-    pytest.param(lambda p: p.__setitem__((36, 2), -0.5), "confidence must lie in [0, 1]",
+    pytest.param(lambda p: p.__setitem__((36, 2), np.nan),
+                 "confidence must lie in [0, 1]: frame 0, point 36 has nan", id="nan-confidence"),
+    pytest.param(lambda p: p.__setitem__((36, 2), np.inf),
+                 "confidence must lie in [0, 1]: frame 0, point 36 has inf", id="inf-confidence"),
+    pytest.param(lambda p: p.__setitem__((36, 2), -0.5),
+                 "confidence must lie in [0, 1]: frame 0, point 36 has -0.5",
                  id="negative-confidence"),
     pytest.param(lambda p: p.__setitem__((36, 0), np.nan), "not finite",
                  id="nan-coordinate"),

@@ -123,11 +123,26 @@ def test_a_training_recipe_that_cannot_train_is_refused_before_training(
                  "training's lr_schedule must be 'constant' or 'cosine'", id="train-schedule"),
     pytest.param(lambda: _train_config(dropout=1.0), "training's dropout must be in [0, 1)",
                  id="train-dropout"),
+    # numpy's numbers are shown as plain ones, not as numpy 2's np.float64(0.0)
+    pytest.param(lambda: _settings(camera=_np().array([0.0, 900, 320, 180])),
+                 "focal lengths, got [0.0, 900.0, 320.0, 180.0]", id="settings-camera-array"),
+    pytest.param(lambda: _camera(_np().float64(0), 900.0, 320.0, 180.0),
+                 "focal lengths, got (0.0, 900.0, 320.0, 180.0)", id="camera-numpy-zero"),
+    pytest.param(lambda: _face_capture(threads=_np().int64(0)),
+                 "threads must be a whole number ≥ 1, got 0", id="face-capture-numpy-threads"),
+    pytest.param(lambda: _face_capture(max_missing=_np().float32(2)),
+                 "max_missing must lie in [0, 1], got 2.0", id="face-capture-numpy-share"),
+    pytest.param(lambda: _process(image_size=_np().array([640, 0])),
+                 "image_size must be positive, got [640, 0]", id="process-numpy-size"),
+    pytest.param(lambda: _process(change=lambda p: p.__setitem__((3, 36, 2), 1.5)),
+                 "confidence must lie in [0, 1]: frame 3, point 36 has 1.5",
+                 id="process-numpy-confidence"),
 ])
 def test_library_settings_out_of_range_are_one_line_input_errors(make, words: str) -> None:
     with pytest.raises(InputError) as info:
         make()
     assert words in str(info.value) and "\n" not in str(info.value)
+    assert "np." not in str(info.value)
 
 
 def test_library_runs_refuse_counts_below_one() -> None:
@@ -187,11 +202,19 @@ def _face_capture(**kw):
     return FaceCapture(**kw)
 
 
-def _process(image_size: object = (640, 360), timestamps: object = None):
+def _process(image_size: object = (640, 360), timestamps: object = None, change=None):
     from mocapnet_total.sources import read_landmarks
 
     points = read_landmarks(SAMPLE).face
+    if change is not None:
+        change(points)
     return _face_capture().process_batch(points, image_size, None, timestamps)
+
+
+def _np():
+    import numpy as np
+
+    return np
 
 
 def _train_config(**kw):

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 
 from mocapnet_total.camera import CAMERA_FROM_BVH
-from mocapnet_total.errors import InputError, check_count
+from mocapnet_total.errors import InputError, check_count, shown
 from mocapnet_total.face.capture import FaceCapture, RefineFor
 from mocapnet_total.face.channels import BY_NAME, REGIONS
 from mocapnet_total.face.ensemble import Precision
@@ -88,7 +88,7 @@ def evaluate_synthetic(n: int = 2000, fc: FaceCapture | None = None, refine: int
     """
     check_count("n", n)
     if not all(0 <= x < float("inf") for x in noise_levels):
-        raise InputError(f"noise levels must be finite and ≥ 0, got {noise_levels!r}")
+        raise InputError(f"noise levels must be finite and ≥ 0, got {shown(noise_levels)}")
     fc = fc or FaceCapture(policy="neutral", refine=refine, refine_for=refine_for,
                            precision=precision)
     # Frames here are unrelated stills: give each its own camera batch, no holding.

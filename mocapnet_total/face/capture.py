@@ -32,7 +32,7 @@ from threadpoolctl import ThreadpoolController
 
 from mocapnet_total.camera import CAMERA_FROM_BVH, Camera, as_camera, check_image_size
 from mocapnet_total.cpu import auto_precision
-from mocapnet_total.errors import InputError, MocapnetError, check_count
+from mocapnet_total.errors import InputError, MocapnetError, check_count, shown
 from mocapnet_total.face import channels as ch
 from mocapnet_total.face.channels import REGIONS
 from mocapnet_total.face.descriptor import MAX_MISSING, RegionDescriptor, ensrm_parts, joined
@@ -166,9 +166,10 @@ class FaceCapture:
     ``refine`` > 0 runs that many least-squares evaluations of the rig (pose, every
     channel and the identity) from the network's answer on each frame whose head region
     ran: far more accurate head pose (the identity is estimated, not assumed), at
-    20–70 ms a frame (3–30 evaluations; 6 already reach what 30 do) instead of ~0.9 ms —
-    for offline work (see the README's numbers). With the hold policy (video) each frame
-    starts from the mean identity fitted so far, so 3 evaluations do what 6 do on stills.
+    about 9–50× the networks' time a frame (3–30 evaluations; 6 already reach what 30
+    do; docs/speed.md) — for offline work (see the README's numbers). With the hold
+    policy (video) each frame starts from the mean identity fitted so far, so 3
+    evaluations do what 6 do on stills.
     ``refine_for="armature"`` then refits the expression channels (pose and gaze held)
     on the armature's own face, the mean identity, which is what a BVH is played on:
     the BVH then reproduces the landmarks best on MocapNET's armature, its channel values
@@ -208,7 +209,7 @@ class FaceCapture:
             raise InputError(f"policy must be 'hold' or 'neutral', got {policy!r}")
         for name, share in (("threshold", threshold), ("max_missing", max_missing)):
             if not 0.0 <= share <= 1.0:
-                raise InputError(f"{name} must lie in [0, 1], got {share!r}")
+                raise InputError(f"{name} must lie in [0, 1], got {shown(share)}")
         self.threshold, self.max_missing = float(threshold), float(max_missing)
         self.policy, self.eyes_together = policy, eyes_together
         if refine_for not in ("pose", "armature"):

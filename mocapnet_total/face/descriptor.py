@@ -47,7 +47,7 @@ import numpy as np
 
 import mocapnet_total.landmarks as lm
 from mocapnet_total.caching import identity_cached
-from mocapnet_total.errors import InputError
+from mocapnet_total.errors import InputError, shown
 from mocapnet_total.face.regions import REYE, Midpoint, Offset, Region
 from mocapnet_total.landmarks import OCCLUSION_THRESHOLD
 
@@ -497,7 +497,7 @@ def ensrm_parts(points: np.ndarray, parts: Sequence[Part], *,
     if variant not in ("paper", "dual"):
         raise InputError(f"variant must be 'paper' or 'dual', got {variant!r}")
     if not math.isfinite(threshold):
-        raise InputError(f"threshold must be finite, got {threshold!r}")
+        raise InputError(f"threshold must be finite, got {shown(threshold)}")
     p, single = _as_frames(points)
     parts = tuple((r, bool(m)) for r, m in parts)
     plan = _plan(parts)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mocapnet_total.errors import InputError, check_count
+from mocapnet_total.errors import InputError, check_count, shown
 from mocapnet_total.face import channels as ch
 from mocapnet_total.face.regions import HEAD, MOUTH, REYE, Region
 
@@ -117,7 +117,7 @@ class TrainConfig:
                  "'constant' or 'cosine'")):
             if not ok:
                 raise InputError(f"training's {name} must be {rule}, got "
-                                 f"{getattr(self, name)!r}")
+                                 f"{shown(getattr(self, name))}")
 
 
 R2_GOALS = {"reye": 0.98, "mouth": 0.95, "head": 0.95}
