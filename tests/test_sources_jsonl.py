@@ -55,11 +55,13 @@ def _assert_rounded_equal(got: LandmarkSequence, want: LandmarkSequence) -> None
     assert (got.image_size, got.fps, got.source) == (want.image_size, want.fps, want.source)
 
 
-@pytest.mark.parametrize("name", ["seq.jsonl", "seq.jsonl.gz"])
+@pytest.mark.parametrize("name", ["seq.jsonl", "seq.jsonl.gz", "SEQ.JSONL.GZ"])
 def test_round_trip(tmp_path: Path, name: str) -> None:
     want = _sequence()
     path = tmp_path / name
     write_landmarks(path, want)
+    # a name that asks for gzip in any case gets gzip (an upper-case .GZ was plain text)
+    assert path.read_bytes().startswith(b"\x1f\x8b") == name.lower().endswith(".gz")
     got = read_sequence(path)
     _assert_rounded_equal(got, want)
     assert got.has_face.tolist() == [True, True, False, True, True, True]
@@ -268,6 +270,23 @@ def test_rejects_non_gzip_with_gz_name(tmp_path: Path) -> None:
     with gzip.open(tmp_path / "ok.jsonl.gz", "wt") as f:
         f.write(HEAD + "\n")
     assert len(read_landmarks(tmp_path / "ok.jsonl.gz")) == 0
+
+
+def test_gzip_under_a_plain_name_is_read_as_gzip(tmp_path: Path) -> None:
+    """A gzipped file renamed to .jsonl (or a download that lost its .gz) reads by its
+    content; it used to fail as 'not UTF-8 text'."""
+    from mocapnet_total.sources.jsonl import count_frame_lines, iter_landmarks
+
+    seq = _sequence(frames=9)
+    write_landmarks(tmp_path / "seq.jsonl.gz", seq)
+    renamed = tmp_path / "seq.jsonl"
+    (tmp_path / "seq.jsonl.gz").rename(renamed)
+    whole = read_landmarks(renamed)
+    _assert_rounded_equal(whole, seq)
+    blocks = list(iter_landmarks(renamed, frames_per_block=4))
+    for k, v in _joined(blocks).items():
+        np.testing.assert_array_equal(v, getattr(whole, k), err_msg=k)
+    assert count_frame_lines(renamed) == 9
 
 
 # --------------------------------------------------------------------------------------

@@ -128,9 +128,13 @@ def _rounded(points: np.ndarray, part: Part) -> np.ndarray:
     return np.stack([np.round(points[:, k], d) for k, d in enumerate(part.decimals)], axis=1)
 
 
+GZIP_MAGIC = b"\x1f\x8b"
+
+
 def is_gzip_path(path: PathArg) -> bool:
-    """Whether the file name asks for gzip (``.gz``)."""
-    return str(path).endswith(".gz")
+    """Whether the file name asks for gzip (``.gz``, ``.GZ``: any case, as a camera or
+    Windows names files)."""
+    return str(path).lower().endswith(".gz")
 
 
 def encode_part(key: str, points: np.ndarray | None) -> list[list[float]] | None:
@@ -240,15 +244,20 @@ STREAM_FRAMES = 2048  # frames per block when streaming
 
 
 def _file_bytes(path: Path) -> Iterator[bytes]:
-    """The file's bytes, decompressed when gzipped, a piece at a time. A gzip stream
-    cut short ends the pieces with ``b""`` as a marker, after all it held."""
+    """The file's bytes, decompressed when gzipped (named ``.gz``, or starting as gzip
+    does whatever its name), a piece at a time. A gzip stream cut short ends the pieces
+    with ``b""`` as a marker, after all it held."""
     with path.open("rb") as f:
-        if not is_gzip_path(path):
-            while chunk := f.read(STREAM_BYTES):
+        first = f.read(STREAM_BYTES)
+        if not (is_gzip_path(path) or first.startswith(GZIP_MAGIC)):
+            chunk = first
+            while chunk:
                 yield chunk
+                chunk = f.read(STREAM_BYTES)
             return
         z, in_member = zlib.decompressobj(16 + zlib.MAX_WBITS), False
-        while raw := f.read(STREAM_BYTES):
+        raw = first
+        while raw:
             while raw:
                 in_member = True
                 try:
@@ -261,6 +270,7 @@ def _file_bytes(path: Path) -> Iterator[bytes]:
                     break  # the member goes on in the next read
                 raw = z.unused_data  # a further gzip member, as `cat a.gz b.gz` makes
                 z, in_member = zlib.decompressobj(16 + zlib.MAX_WBITS), False
+            raw = f.read(STREAM_BYTES)
         if in_member:  # the file ends inside a member
             yield b""
 
