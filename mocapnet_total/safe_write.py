@@ -29,8 +29,12 @@ class OutputExistsError(InputError):
 
 
 def check_new(path: str | os.PathLike[str], force: bool) -> Path:
-    """``path`` as a Path; InputError if it exists (and ``force`` is off) or is a folder."""
+    """``path`` as a Path; InputError if it exists (and ``force`` is off), is a folder, or
+    is ``-``, which asks for standard output: outputs are files, flushed frame by frame
+    and removed on an early error, and ``-`` used to become a file named ``-``."""
     p = Path(path)
+    if str(p) == "-":
+        raise InputError("standard output is not an output here: give a file name", p)
     if p.is_dir():
         raise InputError("is a folder, expected a file path", p)
     if p.exists() and not force:

@@ -472,6 +472,25 @@ def test_an_output_that_cannot_be_written(tmp_path: Path,
     assert_error(code, err, out, "Not a directory")
 
 
+@pytest.mark.parametrize(("argv", "words"), [
+    (["capture", "{src}", "--bvh", "-"], "standard output is not an output here"),
+    (["capture", "{src}", "--jsonl", "-", "--bvh", "out.bvh"],
+     "standard output is not an output here"),
+    (["capture", "-", "--bvh", "out.bvh"], "standard input is not read"),
+    (["merge", "--body", "{bvh}", "--face", "{jsonl}", "--out", "-"], "must be a .bvh file"),
+    (["view", "{bvh}", "--out", "-"], "must end in .rrd"),
+], ids=["capture-bvh", "capture-jsonl", "capture-stdin", "merge", "view"])
+def test_a_dash_is_refused_not_taken_as_a_file_name(
+        argv: list[str], words: str, made: dict[str, Path], tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """``-`` (standard input or output by custom) used to become a file named ``-``."""
+    monkeypatch.chdir(tmp_path)
+    names = {"src": SAMPLE, "bvh": made["bvh"], "jsonl": made["jsonl"]}
+    code, err = cli(capsys, *(a.format(**names) for a in argv))
+    assert_error(code, err, "-: ", words)
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("case", ["no-int8-graph", "stale-int8-graph", "unloadable-graph",
                                   "graph-of-another-region"])
 def test_face_models_that_cannot_run(case: str, tmp_path: Path,

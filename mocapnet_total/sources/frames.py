@@ -68,6 +68,9 @@ def kind_of(path: str) -> str:
     """"webcam", "landmarks", "video", "images" or "image" from what ``path`` names."""
     if path.isdigit():
         return "webcam"
+    if path == "-":
+        raise InputError("standard input is not read: give the video, images or "
+                         "landmark file by name", path)
     p = Path(path)
     name = p.name.lower()
     if p.is_dir():
