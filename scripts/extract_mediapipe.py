@@ -94,7 +94,9 @@ def run_stills(shared: Path, out: Path) -> None:
 
     stills = shared / "real" / "stills"
     names, sizes, crops, meshes, truths = [], [], [], [], []
-    with FaceMesh478(static_image_mode=True) as mesh:
+    # search=False: the fixture's method is the crop around the annotation, not FaceMesh478's
+    # own search (which finds einstein's face too, 0.117 NME against this crop's 0.119)
+    with FaceMesh478(static_image_mode=True, search=False) as mesh:
         for name in STILLS:
             bgr = cv2.imread(str(stills / name))
             h, w = bgr.shape[:2]

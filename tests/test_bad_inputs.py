@@ -570,7 +570,7 @@ def test_every_row_of_the_bad_input_table_names_tests_that_exist() -> None:
     assert len(rows) >= 20
     files = {"test_bad_inputs.py", "test_bad_media.py", "test_crash_safety.py", "test_capture.py",
              "test_quantize.py", "test_cli_process.py", "test_compositor.py", "test_batch.py",
-             "test_vmc.py", "test_bad_options.py"}
+             "test_vmc.py", "test_bad_options.py", "test_sources_facemesh.py"}
     done = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
                            "-p", "no:cacheprovider", *(f"tests/{f}" for f in sorted(files))],
                           cwd=REPO, capture_output=True, text=True, timeout=120)

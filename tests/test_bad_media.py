@@ -131,3 +131,17 @@ def test_webcam_that_does_not_exist_fails_fast(tmp_path: Path) -> None:
     ours = [line for line in done.stderr.splitlines() if line.startswith("mocapnet-total")]
     assert ours == ["mocapnet-total: error: webcam 57 does not exist or cannot be opened"]
     assert not out.exists()
+
+
+@needs_mediapipe
+def test_a_group_photo_is_captured_with_a_warning(shared: Path, tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """multi_face.jpg with ``--parts face`` used to be 'no face found in this image'."""
+    from mocapnet_total.channel_files import read_channels
+
+    img = shared / "real" / "images" / "multi_face.jpg"
+    out = tmp_path / "g.jsonl"
+    code, err = cli(capsys, "capture", img, "--parts", "face", "--jsonl", out, "-q")
+    assert_skip(code, err, img, "5 faces, the largest is captured")
+    assert len(err.strip().splitlines()) == 1
+    assert set(read_channels(out).extra[0]["regions"].values()) == {"ok"}

@@ -79,6 +79,15 @@ def _tracker(static: bool, holistic: bool) -> FaceMesh478 | Holistic:
         raise InputError(_NEEDS_RGB) from None
 
 
+def _several_faces(mesh: FaceMesh478 | Holistic, where: str, which: str) -> bool:
+    """Warn (once a capture: True once warned) where a search for the face found more
+    than one (``FaceMesh478.most_faces``): which face the capture holds is a choice."""
+    n = getattr(mesh, "most_faces", 0)
+    if n > 1:
+        warnings.warn(f"{where}: {n} faces, {which}", MediaWarning, stacklevel=3)
+    return n > 1
+
+
 def _face(mesh: FaceMesh478 | Holistic, bgr: np.ndarray
           ) -> tuple[np.ndarray, np.ndarray | None, HolisticResult | None]:
     """The frame's 70 points, 478 points and Holistic result, rounded as ``--landmarks``
@@ -130,6 +139,7 @@ def open_rgb(path: str, kind: str, fps: float | None = None,
     mesh = _tracker(static=True, holistic=holistic)
 
     def frames() -> Iterator[Frame]:
+        warned = False
         try:
             for i, f in enumerate(files):
                 img = first if i == 0 else _read_image(f)
@@ -137,6 +147,7 @@ def open_rgb(path: str, kind: str, fps: float | None = None,
                     raise InputError(f"image is {img.shape[1]}x{img.shape[0]}, the first "
                                      f"is {w}x{h}: one capture needs one image size", f)
                 face, f478, res = _face(mesh, img)
+                warned = warned or _several_faces(mesh, str(f), "the largest is captured")
                 yield Frame(i, i / (fps or 1.0), face, img, f478, res)
         finally:
             mesh.close()
@@ -182,12 +193,14 @@ def _video(path: str, kind: str, fps: float | None, holistic: bool) -> FrameSour
         raise
 
     def frames() -> Iterator[Frame]:
-        img, i, grabbed = first, 0, first_read
+        img, i, grabbed, warned = first, 0, first_read, False
         try:
             while img is not None:
                 ms = cap.get(cv2.CAP_PROP_POS_MSEC)
                 t = ms / 1000.0 if kind == "video" and ms > 0 else i / rate
                 face, f478, res = _face(mesh, img)
+                warned = warned or _several_faces(mesh, f"{path}: frame {i}",
+                                                  "one is followed, the largest at first")
                 yield Frame(i, t, face, img, f478, res, grabbed)
                 ok, img = cap.read()
                 grabbed = time.perf_counter()
