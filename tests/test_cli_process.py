@@ -80,6 +80,9 @@ def test_a_still_without_a_face_exits_at_once_holistic_or_not(shared: Path, tmp_
     done = run_cli("capture", still, "--parts", parts, "--bvh", out, "-q")
     assert_one_line_error(done, "no face found in this image")
     assert str(still) in our_lines(done.stderr)[0]
+    # Holistic's error points to FaceMesh, which finds einstein.jpg's face
+    assert ("--parts face also finds small faces" in our_lines(done.stderr)[0]) \
+        == (parts != "face")
     assert not out.exists()
 
 
