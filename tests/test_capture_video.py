@@ -158,6 +158,25 @@ def test_a_still_with_a_face_gives_one_frame(shared: Path, tmp_path: Path) -> No
     assert bvh.load(out).frames.shape[0] == 1
 
 
+def test_a_folder_of_frames_runs_in_the_numbers_order(shared: Path, tmp_path: Path) -> None:
+    """f1, f2, f10 are frames 1, 2 and 10, not f1, f10, f2 (the names' character order,
+    as the folder was read before)."""
+    from mocapnet_total.sources import read_landmarks
+
+    bgr = cv2.imread(str(shared / "real" / "images" / "single_face.jpg"))
+    h, w = bgr.shape[:2]
+    (tmp_path / "frames").mkdir()
+    for k, shift in ((1, 0), (2, 30), (10, 60)):  # the face moves right frame by frame
+        moved = cv2.warpAffine(bgr, np.float32([[1, 0, shift], [0, 1, 0]]), (w, h),
+                               borderMode=cv2.BORDER_REPLICATE)
+        cv2.imwrite(str(tmp_path / "frames" / f"f{k}.png"), moved)
+    out = tmp_path / "f.jsonl.gz"
+    assert main(["capture", str(tmp_path / "frames"), "--parts", "face", "--landmarks",
+                 str(out), "-q"]) == EXIT_OK
+    x = read_landmarks(out).face[:, :, 0].mean(axis=1)
+    np.testing.assert_allclose(np.diff(x), [30, 30], atol=3)
+
+
 def test_each_photo_in_a_folder_stands_alone(shared: Path, tmp_path: Path,
                                                watchdog: None) -> None:
     """A folder of photos of different people is not one person's video: each photo's

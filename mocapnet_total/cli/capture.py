@@ -26,9 +26,10 @@ HELP = "video, images, webcam or landmark files -> BVH (+ CSV, JSONL, .rrd)"
 
 
 def add(p: argparse.ArgumentParser) -> Handler:
-    p.add_argument("input", help="video, image, image folder, webcam index, or landmarks "
-                                 "(.jsonl[.gz] from --landmarks, MocapNET .csv, .pts, an "
-                                 "OpenPose JSON folder)")
+    p.add_argument("input", help="video, image, image folder (one frame an image, in the "
+                                 "names' number order: f2 before f10), webcam index, or "
+                                 "landmarks (.jsonl[.gz] from --landmarks, MocapNET .csv, "
+                                 ".pts, an OpenPose JSON folder)")
     p.add_argument("--bvh", metavar="OUT", help="BVH on the MocapNET armature")
     p.add_argument("--csv", metavar="OUT", help="face channels per frame, CSV")
     p.add_argument("--jsonl", metavar="OUT", help="face channels, head pose, gaze, regions")

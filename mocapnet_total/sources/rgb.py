@@ -8,6 +8,7 @@ OpenCV). Any resolution and aspect ratio: pixels stay pixels.
 from __future__ import annotations
 
 import os
+import re
 import time
 import warnings
 from collections.abc import Iterator
@@ -79,6 +80,13 @@ def _tracker(static: bool, holistic: bool) -> FaceMesh478 | Holistic:
         raise InputError(_NEEDS_RGB) from None
 
 
+def natural_key(name: str) -> tuple[list[str | int], str]:
+    """Sort key that puts ``frame2.png`` before ``frame10.png``, as file browsers do: an
+    image folder is a video's frames in order, often numbered without leading zeros
+    (ties such as ``2`` and ``02`` fall back to the name)."""
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)], name
+
+
 def _several_faces(mesh: FaceMesh478 | Holistic, where: str, which: str) -> bool:
     """Warn (once a capture: True once warned) where a search for the face found more
     than one (``FaceMesh478.most_faces``): which face the capture holds is a choice."""
@@ -114,7 +122,7 @@ def open_rgb(path: str, kind: str, fps: float | None = None,
     if kind == "image":
         files = [Path(path)]
     else:
-        entries = sorted(Path(path).iterdir())
+        entries = sorted(Path(path).iterdir(), key=lambda p: natural_key(p.name))
         files = [p for p in entries if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()]
         others = [p.name for p in entries if p not in files and not p.name.startswith(".")]
         if files and others:
