@@ -11,7 +11,9 @@ FaceMesh alone), in turns:
   and the milliseconds a frame (median of the rounds), so the ratio shows what the
   search costs where nobody is in view (no_face.mp4) and where FaceMesh finds the face
   (single_face.mp4);
-- the group photo panned 1 px a frame (a video of five people).
+- the group photo panned 1 px a frame (a video of five people);
+- Holistic on no_face.mp4 (a pose on 56 frames, no face), with ``face_search`` and
+  without.
 
     python benchmarks/bench_face_search.py [--rounds 3]
 
@@ -52,11 +54,17 @@ def _pan(path: Path, n: int = 30) -> list[np.ndarray]:
                            borderMode=cv2.BORDER_REPLICATE) for i in range(n)]
 
 
-def _run(frames: list[np.ndarray], search: bool) -> tuple[list, float]:
-    with FaceMesh478(static_image_mode=False, search=search) as mesh:
+def _run(frames: list[np.ndarray], search: bool, holistic: bool = False
+         ) -> tuple[list, float]:
+    from mocapnet_total.sources.holistic import Holistic
+
+    with (Holistic(face_search=search) if holistic else
+          FaceMesh478(static_image_mode=False, search=search)) as mesh:
         mesh(frames[0])  # start-up is not a frame's cost
         start = time.perf_counter()
         found = [mesh(f) for f in frames[1:]]
+        if holistic:
+            found = [r.face478 for r in found]
         return found, 1e3 * (time.perf_counter() - start) / (len(frames) - 1)
 
 
@@ -82,11 +90,12 @@ def main() -> None:
     clips = {name: _video(SHARED / "video" / name)
              for name in ("no_face.mp4", "single_face.mp4", "face_noface.mov")}
     clips["multi_face.jpg panned"] = _pan(SHARED / "images" / "multi_face.jpg")
+    clips["no_face.mp4, Holistic"] = clips["no_face.mp4"]
     for name, frames in clips.items():
         times: dict[bool, list[float]] = {False: [], True: []}
         for _ in range(args.rounds):
             for search in (False, True):
-                found, ms = _run(frames, search)
+                found, ms = _run(frames, search, holistic=name.endswith("Holistic"))
                 times[search].append(ms)
                 if search:
                     with_search = found

@@ -173,9 +173,7 @@ def capture_file(path: str | Path, outputs: Outputs, settings: CaptureSettings |
         if source.kind == "image":  # one still: no face is an error, not an empty capture
             first = next(source.frames)
             if first.face[:, 2].max() <= 0:
-                hint = ("" if not source.holistic else " (Holistic looks for the face "
-                        "through a person's pose; --parts face also finds small faces)")
-                raise InputError(f"no face found in this image{hint}", path)
+                raise InputError("no face found in this image", path)
             source.frames = itertools.chain([first], source.frames)
         if face_capture is None:
             face_capture = settings.face_capture()

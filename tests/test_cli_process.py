@@ -67,22 +67,16 @@ def assert_one_line_error(done: subprocess.CompletedProcess[str], words: str) ->
 def test_a_still_without_a_face_exits_at_once_holistic_or_not(shared: Path, tmp_path: Path,
                                                               parts: str) -> None:
     """Holistic (the default parts) used to print the error, then hang in its close.
-    FaceMesh (``--parts face``) searches again where it finds no face, with two more
-    graphs to close: a frame of no_face.mp4 (an animated title) has none to find."""
-    if parts == "face":
-        cap = cv2.VideoCapture(str(shared / "real" / "video" / "no_face.mp4"))
-        still = tmp_path / "title.jpg"
-        cv2.imwrite(str(still), cap.read()[1])
-        cap.release()
-    else:  # Holistic finds no face in it; FaceMesh's search does (test_sources_facemesh)
-        still = shared / "real" / "stills" / "einstein.jpg"
+    Both search again where they find no face, with more graphs to close: a frame of
+    no_face.mp4 (an animated title) has none to find."""
+    cap = cv2.VideoCapture(str(shared / "real" / "video" / "no_face.mp4"))
+    still = tmp_path / "title.jpg"
+    cv2.imwrite(str(still), cap.read()[1])
+    cap.release()
     out = tmp_path / "o.bvh"
     done = run_cli("capture", still, "--parts", parts, "--bvh", out, "-q")
     assert_one_line_error(done, "no face found in this image")
     assert str(still) in our_lines(done.stderr)[0]
-    # Holistic's error points to FaceMesh, which finds einstein.jpg's face
-    assert ("--parts face also finds small faces" in our_lines(done.stderr)[0]) \
-        == (parts != "face")
     assert not out.exists()
 
 

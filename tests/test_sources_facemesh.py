@@ -126,3 +126,37 @@ def test_frames_with_a_face_are_what_facemesh_alone_gives(shared: Path) -> None:
         assert (a is None) == (b is None)
         if b is not None:
             np.testing.assert_array_equal(a, b)
+
+
+def test_holistic_takes_the_face_it_misses_from_facemesh(shared: Path) -> None:
+    """Holistic (the default parts) finds no face in einstein.jpg; with the face search
+    it has FaceMesh478's, the same points."""
+    pytest.importorskip("mediapipe")
+    from mocapnet_total.sources.facemesh import FaceMesh478
+    from mocapnet_total.sources.holistic import Holistic
+
+    bgr = cv2.imread(str(shared / "real" / "stills" / "einstein.jpg"))
+    with Holistic(static_image_mode=True, face_search=False) as alone:
+        assert alone(bgr).face478 is None
+    with Holistic(static_image_mode=True) as holistic, \
+            FaceMesh478(static_image_mode=True) as mesh:
+        np.testing.assert_array_equal(holistic(bgr).face478, mesh(bgr))
+
+
+def test_holistic_frames_with_a_face_are_untouched(shared: Path) -> None:
+    """face_noface.mov's frames 60-89, where the face leaves (after frame 71): the face
+    search changes no frame on which Holistic found a face and adds none (FaceMesh finds
+    none there either)."""
+    pytest.importorskip("mediapipe")
+    from mocapnet_total.sources.holistic import Holistic
+
+    cap = cv2.VideoCapture(str(shared / "real" / "video" / "face_noface.mov"))
+    frames = [cap.read()[1] for _ in range(90)][60:]
+    cap.release()
+    with Holistic() as holistic, Holistic(face_search=False) as alone:
+        pairs = [(holistic(f).face478, alone(f).face478) for f in frames]
+    assert 0 < sum(b is not None for _, b in pairs) < len(pairs)
+    for a, b in pairs:
+        assert (a is None) == (b is None)
+        if b is not None:
+            np.testing.assert_array_equal(a, b)

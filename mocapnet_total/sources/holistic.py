@@ -168,6 +168,10 @@ class Holistic(Closing):
     ``True`` detects afresh on every image. ``model_complexity`` other than 1 needs
     weights that mediapipe 0.10.14 does not bundle (it would try to download them).
 
+    ``face_search=True`` fills a face Holistic did not find from
+    :class:`~mocapnet_total.sources.facemesh.FaceMesh478` and its search (small faces:
+    Holistic finds none in einstein.jpg), where it is the pose's face (its nose inside
+    the face) or there is no pose; frames where Holistic found a face are untouched.
     ``extra_hands=True`` also runs MediaPipe's stand-alone Hands graph (up to two hands,
     ≈ 17 ms a frame on a laptop-class CPU core) and adds the hands Holistic missed:
     Holistic looks for hands only where its pose puts the wrists, and on the shared
@@ -181,8 +185,10 @@ class Holistic(Closing):
                  smooth_landmarks: bool = True, refine_face_landmarks: bool = True,
                  min_detection_confidence: float = 0.5,
                  min_tracking_confidence: float = 0.5, extra_hands: bool = True,
-                 assign: bool = True) -> None:
+                 assign: bool = True, face_search: bool = True) -> None:
         self.assign = assign
+        self._static, self._confidence = static_image_mode, min_detection_confidence
+        self._face_search, self._faces = face_search, None  # a FaceMesh478 when needed
         with protobuf_warning_off():
             import mediapipe as mp
 
@@ -221,14 +227,36 @@ class Holistic(Closing):
             right_hand=None if r.right_hand_landmarks is None else
             _xyz(r.right_hand_landmarks) * px,
         )
+        if result.face478 is None and self._face_search:
+            result.face478 = self._face_from_facemesh(bgr, result.pose)
         if not self.assign:
             return result
         more = [] if extra is None or not extra.multi_hand_landmarks else [
             _xyz(lm) * px for lm in extra.multi_hand_landmarks]
         return assign_hands(result, more)
 
+    @property
+    def most_faces(self) -> int:
+        """The most faces one of FaceMesh478's searches saw (0 where none ran)."""
+        return 0 if self._faces is None else self._faces.most_faces
+
+    def _face_from_facemesh(self, bgr: np.ndarray, pose: NDArray[np.float64] | None
+                            ) -> NDArray[np.float64] | None:
+        if self._faces is None:
+            from mocapnet_total.sources.facemesh import FaceMesh478
+
+            self._faces = FaceMesh478(static_image_mode=self._static,
+                                      min_detection_confidence=self._confidence)
+        face = self._faces(bgr)
+        if face is None or pose is None or pose[0, 3] < 0.5:  # no visible nose to check
+            return face
+        (x0, y0), (x1, y1) = face[:, :2].min(axis=0), face[:, :2].max(axis=0)
+        return face if x0 <= pose[0, 0] <= x1 and y0 <= pose[0, 1] <= y1 else None
+
     def close(self) -> None:
         """Release the graphs (idempotent; see :mod:`~mocapnet_total.sources.mediapipe_graph`)."""
+        if self._faces is not None:
+            self._faces.close()
         graphs = [g for g in (self._graph, self._hands) if g is not None]
         self._graph = self._hands = None
         if graphs:
