@@ -50,20 +50,27 @@ def _largest_detection(bgr: np.ndarray) -> tuple[float, float, float, float]:
     return b.xmin * w, b.ymin * h, (b.xmin + b.width) * w, (b.ymin + b.height) * h
 
 
+def _found_only_by_the_search(bgr: np.ndarray) -> tuple[np.ndarray, int]:
+    """The still's face, which FaceMesh alone does not find, and the faces the search saw."""
+    from mocapnet_total.sources.facemesh import FaceMesh478
+
+    with FaceMesh478(static_image_mode=True, search=False) as alone:
+        assert alone(bgr) is None
+    with FaceMesh478(static_image_mode=True) as mesh:
+        pts = mesh(bgr)
+        assert pts is not None and pts.shape == (478, 3)
+        return pts, mesh.most_faces
+
+
 def test_a_small_face_is_found_where_facemesh_alone_finds_none(shared: Path) -> None:
     """einstein.jpg's face is a tenth of the picture: FaceMesh's short-range detector
     misses it; the search finds it, and its points match the annotation."""
     pytest.importorskip("mediapipe")
     from mocapnet_total.mediapipe_map import face478_to_face70, outer_eye_nme
     from mocapnet_total.sources import read_pts
-    from mocapnet_total.sources.facemesh import FaceMesh478
 
-    bgr = cv2.imread(str(shared / "real" / "stills" / "einstein.jpg"))
-    with FaceMesh478(static_image_mode=True, search=False) as alone:
-        assert alone(bgr) is None
-    with FaceMesh478(static_image_mode=True) as mesh:
-        pts = mesh(bgr)
-    assert pts is not None and pts.shape == (478, 3)
+    pts, _ = _found_only_by_the_search(
+        cv2.imread(str(shared / "real" / "stills" / "einstein.jpg")))
     truth = read_pts(shared / "real" / "stills" / "einstein.pts")
     # 0.117 measured; the fixture's crop around the annotation gives 0.119
     assert outer_eye_nme(face478_to_face70(pts[None]), truth[None])[0] < 0.15
@@ -73,14 +80,9 @@ def test_a_group_photo_gives_its_largest_face(shared: Path) -> None:
     """multi_face.jpg: five people, FaceMesh alone finds none (it meshes only its
     detector's first pick and cannot mesh that one); the search gives the largest face."""
     pytest.importorskip("mediapipe")
-    from mocapnet_total.sources.facemesh import FaceMesh478
-
     bgr = cv2.imread(str(shared / "real" / "images" / "multi_face.jpg"))
-    with FaceMesh478(static_image_mode=True, search=False) as alone:
-        assert alone(bgr) is None
-    with FaceMesh478(static_image_mode=True) as mesh:
-        pts = mesh(bgr)
-        assert mesh.most_faces == 5
+    pts, faces = _found_only_by_the_search(bgr)
+    assert faces == 5
     x0, y0, x1, y1 = _largest_detection(bgr)
     cx, cy = pts[:, :2].mean(axis=0)
     assert x0 < cx < x1 and y0 < cy < y1

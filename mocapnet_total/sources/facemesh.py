@@ -83,7 +83,7 @@ class FaceMesh478(Closing):
                 kept = self._in_crop(bgr, self._followed)
                 pts = pts if kept is None else kept
                 self._followed = None if kept is None else _box(kept)
-            else:  # FaceMesh found the face followed: its own tracking takes over
+            else:  # the face followed, or none was: FaceMesh's own tracking takes over
                 self._followed = None
         elif self._search:
             pts = self._look_again(bgr)

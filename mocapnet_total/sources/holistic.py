@@ -188,7 +188,7 @@ class Holistic(Closing):
                  assign: bool = True, face_search: bool = True) -> None:
         self.assign = assign
         self._static, self._confidence = static_image_mode, min_detection_confidence
-        self._face_search, self._faces = face_search, None  # a FaceMesh478 when needed
+        self._face_search, self._face_mesh = face_search, None  # a FaceMesh478, made when needed
         with protobuf_warning_off():
             import mediapipe as mp
 
@@ -238,16 +238,16 @@ class Holistic(Closing):
     @property
     def most_faces(self) -> int:
         """The most faces one of FaceMesh478's searches saw (0 where none ran)."""
-        return 0 if self._faces is None else self._faces.most_faces
+        return 0 if self._face_mesh is None else self._face_mesh.most_faces
 
     def _face_from_facemesh(self, bgr: np.ndarray, pose: NDArray[np.float64] | None
                             ) -> NDArray[np.float64] | None:
-        if self._faces is None:
+        if self._face_mesh is None:
             from mocapnet_total.sources.facemesh import FaceMesh478
 
-            self._faces = FaceMesh478(static_image_mode=self._static,
+            self._face_mesh = FaceMesh478(static_image_mode=self._static,
                                       min_detection_confidence=self._confidence)
-        face = self._faces(bgr)
+        face = self._face_mesh(bgr)
         if face is None or pose is None or pose[0, 3] < 0.5:  # no visible nose to check
             return face
         (x0, y0), (x1, y1) = face[:, :2].min(axis=0), face[:, :2].max(axis=0)
@@ -255,8 +255,8 @@ class Holistic(Closing):
 
     def close(self) -> None:
         """Release the graphs (idempotent; see :mod:`~mocapnet_total.sources.mediapipe_graph`)."""
-        if self._faces is not None:
-            self._faces.close()
+        if self._face_mesh is not None:
+            self._face_mesh.close()
         graphs = [g for g in (self._graph, self._hands) if g is not None]
         self._graph = self._hands = None
         if graphs:
