@@ -135,6 +135,7 @@ def test_webcam_that_does_not_exist_fails_fast(tmp_path: Path) -> None:
 
 @needs_mediapipe
 def test_a_group_photo_is_captured_with_a_warning(shared: Path, tmp_path: Path,
+                                                  watchdog: None,
                                                   capsys: pytest.CaptureFixture[str]) -> None:
     """multi_face.jpg with ``--parts face`` used to be 'no face found in this image'."""
     from mocapnet_total.channel_files import read_channels

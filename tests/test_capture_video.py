@@ -158,7 +158,8 @@ def test_a_still_with_a_face_gives_one_frame(shared: Path, tmp_path: Path) -> No
     assert bvh.load(out).frames.shape[0] == 1
 
 
-def test_a_folder_of_frames_runs_in_the_numbers_order(shared: Path, tmp_path: Path) -> None:
+def test_a_folder_of_frames_runs_in_the_numbers_order(shared: Path, tmp_path: Path,
+                                                      watchdog: None) -> None:
     """f1, f2, f10 are frames 1, 2 and 10, not f1, f10, f2 (the names' character order,
     as the folder was read before)."""
     from mocapnet_total.sources import read_landmarks

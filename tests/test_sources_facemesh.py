@@ -8,6 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.usefixtures("watchdog")  # MediaPipe's graphs run in-process
+
 REPO = Path(__file__).resolve().parents[1]
 STILLS_NPZ = REPO / "tests" / "data" / "landmarks" / "stills_mediapipe478.npz"
 
