@@ -173,7 +173,7 @@ class ChannelSink:
     def write(self, batch: CaptureBatch) -> None:
         self._writer.write_block([f.index for f in batch.frames], batch.times,
                                  batch.face.values,
-                                 _columns(batch.face) if self._writer.takes_extras else None,
+                                 _columns(batch) if self._writer.takes_extras else None,
                                  texts=batch.face_texts)
 
     def close(self) -> None:
@@ -332,10 +332,13 @@ def open_sinks(outputs: Outputs, ctx: SinkContext, opened: list[Sink]) -> None:
         opened.append(VmcSink(outputs.vmc, ctx, outputs.vmc_bundled))
 
 
-def _columns(face: FaceBatch) -> dict:
+def _columns(batch: CaptureBatch) -> dict:
     """A channel file's per-frame fields besides the channels, as columns over the
     frames (:func:`~mocapnet_total.textio.json_columns`): head pose and gaze to 6
-    decimals, what each region did, and the person each frame was solved against."""
+    decimals, what each region did, the person each frame was solved against, and the
+    image file of a frame from images (row ``i`` of a folder is otherwise only its i-th
+    image in name order)."""
+    face = batch.face
     out: dict = {"head_rotation": np.round(face.head_rotation, 6),
                  "head_translation": np.round(face.head_translation, 6),
                  "gaze": {k: np.round(v, 6) for k, v in face.gaze.items()},
@@ -343,4 +346,6 @@ def _columns(face: FaceBatch) -> dict:
     if len(face.identity) == len(face.values):
         out["identity"] = {"coefficients": np.round(face.identity, 4),
                            "keyframes": np.asarray(face.identity_keyframes, dtype=np.int64)}
+    if batch.frames[0].name is not None:
+        out["image"] = np.asarray([f.name for f in batch.frames], dtype=str)
     return out

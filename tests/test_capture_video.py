@@ -171,11 +171,14 @@ def test_a_folder_of_frames_runs_in_the_numbers_order(shared: Path, tmp_path: Pa
         moved = cv2.warpAffine(bgr, np.float32([[1, 0, shift], [0, 1, 0]]), (w, h),
                                borderMode=cv2.BORDER_REPLICATE)
         cv2.imwrite(str(tmp_path / "frames" / f"f{k}.png"), moved)
-    out = tmp_path / "f.jsonl.gz"
+    out, rows = tmp_path / "f.jsonl.gz", tmp_path / "f.jsonl"
     assert main(["capture", str(tmp_path / "frames"), "--parts", "face", "--landmarks",
-                 str(out), "-q"]) == EXIT_OK
+                 str(out), "--jsonl", str(rows), "-q"]) == EXIT_OK
     x = read_landmarks(out).face[:, :, 0].mean(axis=1)
     np.testing.assert_allclose(np.diff(x), [30, 30], atol=3)
+    # each channel row names its image
+    images = [json.loads(line)["image"] for line in rows.read_text().splitlines()[1:]]
+    assert images == ["f1.png", "f2.png", "f10.png"]
 
 
 def test_each_photo_in_a_folder_stands_alone(shared: Path, tmp_path: Path,

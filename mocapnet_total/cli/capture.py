@@ -32,7 +32,8 @@ def add(p: argparse.ArgumentParser) -> Handler:
                                  ".pts, an OpenPose JSON folder)")
     p.add_argument("--bvh", metavar="OUT", help="BVH on the MocapNET armature")
     p.add_argument("--csv", metavar="OUT", help="face channels per frame, CSV")
-    p.add_argument("--jsonl", metavar="OUT", help="face channels, head pose, gaze, regions")
+    p.add_argument("--jsonl", metavar="OUT", help="face channels, head pose, gaze, regions "
+                                                  "(and from images each frame's file)")
     p.add_argument("--landmarks", metavar="OUT",
                    help="the landmarks (.jsonl[.gz]; with the body and hands where Holistic "
                         "ran), to capture again without the detector, to the same BVH")

@@ -34,6 +34,7 @@ class Frame:
     face478: np.ndarray | None = None
     holistic: HolisticResult | None = None  # body and hands, when Holistic ran
     grabbed: float | None = None  # time.perf_counter() at the read (webcams: latency)
+    name: str | None = None  # the image file it came from (images and image folders)
 
 
 @dataclass

@@ -156,7 +156,7 @@ def open_rgb(path: str, kind: str, fps: float | None = None,
                                      f"is {w}x{h}: one capture needs one image size", f)
                 face, f478, res = _face(mesh, img)
                 warned = warned or _several_faces(mesh, str(f), "the largest is captured")
-                yield Frame(i, i / (fps or 1.0), face, img, f478, res)
+                yield Frame(i, i / (fps or 1.0), face, img, f478, res, name=f.name)
         finally:
             mesh.close()
 
