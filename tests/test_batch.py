@@ -213,6 +213,33 @@ def test_a_corrupt_input_among_good_ones_is_reported_and_the_rest_complete(tmp_p
         ["clip00.bvh", "clip01.bvh", "clip02.bvh"]
 
 
+def test_an_input_s_warnings_are_one_line_each_and_kept_in_its_record(tmp_path: Path
+                                                                      ) -> None:
+    """A landmark file cut off mid-line (a writer killed) is captured without its last
+    line, with a warning. In a batch that warning used to reach the worker's stderr in
+    Python's two-line form (with the project's source line) and nowhere else."""
+    inputs = tmp_path / "in"
+    whole, cut = _pieces(inputs, 2)
+    text = cut.read_text()
+    cut.write_text(text[:text.rindex("\n", 0, len(text) - 1) + 40])  # inside the last line
+    out = tmp_path / "out"
+    done = subprocess.run(_batch_cli(inputs, "--out", out, "--parts", "face", "-q"),
+                          capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert done.returncode == 0, done.stderr
+    said = [line for line in done.stderr.splitlines() if "warning" in line.lower()]
+    assert len(said) == 1 and said[0].startswith(f"mocapnet-total: warning: {cut}"), \
+        done.stderr
+    assert "task.py" not in done.stderr and "Warning:" not in done.stderr
+    records = read_manifest(out / MANIFEST)
+    assert records[str(cut)].warnings == [said[0].removeprefix("mocapnet-total: warning: ")]
+    assert records[str(whole)].warnings == []
+    # a manifest line written before records had warnings still reads
+    line = json.loads((out / MANIFEST).read_text().splitlines()[-1])
+    del line["warnings"]
+    (tmp_path / "old.jsonl").write_text(json.dumps(line) + "\n")
+    assert read_manifest(tmp_path / "old.jsonl")[line["input"]].warnings == []
+
+
 def test_names_that_collide_get_a_stable_suffix_and_foreign_files_are_kept(tmp_path: Path
                                                                           ) -> None:
     a = _pieces(tmp_path / "a", 1)[0]

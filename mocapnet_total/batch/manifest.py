@@ -43,6 +43,7 @@ class Record:
     error: str | None = None
     outputs: dict[str, int] = field(default_factory=dict)
     finished: str = ""
+    warnings: list[str] = field(default_factory=list)  # one line each (older files: none)
 
     def line(self) -> str:
         record = {f.name: getattr(self, f.name) for f in fields(self)}  # shallow: fast

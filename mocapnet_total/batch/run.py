@@ -15,6 +15,7 @@ import multiprocessing
 import os
 import queue as queue_module
 import time
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -34,7 +35,7 @@ from mocapnet_total.batch.task import (
     report_to_queue,
 )
 from mocapnet_total.compositor import CaptureSettings
-from mocapnet_total.errors import InputError
+from mocapnet_total.errors import InputError, InputWarning
 from mocapnet_total.progress import progress as progress_bar
 from mocapnet_total.safe_write import EXISTS
 from mocapnet_total.textio import count
@@ -214,6 +215,8 @@ def run_batch(patterns: Sequence[str], out_dir: str | Path,
                 (report.done if result.status == "done" else report.failed).append(result)
                 manifest.write(_record(result, names[result.input],
                                        planned.fingerprints[result.input], wanted))
+                for text in result.warnings:  # the driver's to show: one line each
+                    warnings.warn(text, InputWarning, stacklevel=2)
                 tally.ended(result)
 
             if planned.todo:
@@ -268,7 +271,7 @@ def _record(result: TaskResult, name: str, fp: dict[str, int], settings: dict[st
             ) -> Record:
     return Record(result.input, name, "done" if result.status == "done" else "failed", fp,
                   settings, result.frames, round(result.seconds, 3), result.error,
-                  dict(result.outputs))
+                  dict(result.outputs), warnings=list(result.warnings))
 
 
 def _write_returned(out: Path, name: str, files: dict[str, bytes]) -> None:

@@ -17,14 +17,15 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable
-from contextlib import nullcontext
+import warnings
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from mocapnet_total.compositor import CaptureSettings, capture_file
-from mocapnet_total.errors import MocapnetError
+from mocapnet_total.errors import InputWarning, MocapnetError
 from mocapnet_total.face.capture import FaceCapture
 from mocapnet_total.sinks import Outputs
 from mocapnet_total.textio import one_line
@@ -60,6 +61,7 @@ class TaskResult:
     error: str | None = None
     outputs: dict[str, int] = field(default_factory=dict)  # file name -> size
     files: dict[str, bytes] | None = None  # with out_dir None: file name -> bytes
+    warnings: list[str] = field(default_factory=list)  # what the input's capture warned
 
 
 def output_names(name: str, kinds: tuple[str, ...]) -> dict[str, str]:
@@ -99,13 +101,14 @@ def run_task(task: Task, on_frames: Callable[[int], None] | None = None) -> Task
         for p in partial.values():
             p.unlink(missing_ok=True)
         outputs = Outputs(**partial, force=True)
+        said: list[str] = []
         try:
             try:
                 rgb = kind_of(task.input) != "landmarks"
             except MocapnetError:
                 rgb = False
             settings = task.settings.for_input(task.input)
-            with native_stderr_off() if rgb else nullcontext():
+            with native_stderr_off() if rgb else nullcontext(), _warnings_kept(said):
                 summary = capture_file(task.input, outputs, settings,
                                        face_capture=_face_capture(settings),
                                        on_frames=on_frames)
@@ -113,14 +116,34 @@ def run_task(task: Task, on_frames: Callable[[int], None] | None = None) -> Task
             for p in partial.values():
                 p.unlink(missing_ok=True)
             return TaskResult(task.input, "failed", seconds=time.perf_counter() - start,
-                              error=_one_line(e))
+                              error=_one_line(e), warnings=said)
         for k in final:
             os.replace(partial[k], final[k])
         sizes = {names[k]: final[k].stat().st_size for k in final}
         files = ({names[k]: final[k].read_bytes() for k in final}
                  if task.out_dir is None else None)
     return TaskResult(task.input, "done", summary.frames, time.perf_counter() - start,
-                      outputs=sizes, files=files)
+                      outputs=sizes, files=files, warnings=said)
+
+
+@contextmanager
+def _warnings_kept(said: list[str]) -> Iterator[None]:
+    """Puts the input warnings raised inside (a video cut short, files in a folder that
+    are not images, several faces) into ``said``, one line each, for the result and the
+    manifest: a worker's own warnings went to its stderr in Python's two-line form, and
+    nowhere else. Other warnings are shown as they would have been."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", InputWarning)
+        try:
+            yield
+        finally:
+            for w in caught:
+                if issubclass(w.category, InputWarning):
+                    text = one_line(str(w.message))
+                    if text not in said:
+                        said.append(text)
+                else:
+                    warnings.showwarning(w.message, w.category, w.filename, w.lineno)
 
 
 def _one_line(e: BaseException) -> str:
