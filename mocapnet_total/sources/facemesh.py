@@ -16,6 +16,7 @@ then followed crop by crop. Frames where FaceMesh finds a face are untouched.
 from __future__ import annotations
 
 import atexit
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -78,23 +79,23 @@ class FaceMesh478(Closing):
         pts = _run(self._mesh, bgr)
         if pts is not None:
             self._unsearched = SEARCH_EVERY - 1
-            if self._followed is not None and not _same_face(_box(pts), self._followed):
+            if self._followed is not None and not _same_face(face_box(pts), self._followed):
                 # FaceMesh picked up another face: keep to the one followed while it lasts
                 kept = self._in_crop(bgr, self._followed)
                 pts = pts if kept is None else kept
-                self._followed = None if kept is None else _box(kept)
+                self._followed = None if kept is None else face_box(kept)
             else:  # the face followed, or none was: FaceMesh's own tracking takes over
                 self._followed = None
         elif self._search:
             pts = self._look_again(bgr)
         if pts is not None and not self._static:
-            self._last = _box(pts)
+            self._last = face_box(pts)
         return pts
 
     def _look_again(self, bgr: np.ndarray) -> np.ndarray | None:
         if self._followed is not None:  # video: the face found in a crop last frame
             pts = self._in_crop(bgr, self._followed)
-            self._followed = None if pts is None else _box(pts)
+            self._followed = None if pts is None else face_box(pts)
             if pts is not None:
                 return pts
         elif not self._static:
@@ -108,7 +109,7 @@ class FaceMesh478(Closing):
             pts = self._in_crop(bgr, box)
             if pts is not None:
                 if not self._static:
-                    self._followed = _box(pts)
+                    self._followed = face_box(pts)
                 return pts
         return None
 
@@ -136,7 +137,7 @@ class FaceMesh478(Closing):
         """FaceMesh on a square crop :data:`CROP` times ``box``'s size, centred on it."""
         h, w = bgr.shape[:2]
         half = CROP * max(box[2] - box[0], box[3] - box[1]) / 2
-        cx, cy = (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
+        cx, cy = _centre(box)
         x0, y0 = max(int(np.floor(cx - half)), 0), max(int(np.floor(cy - half)), 0)
         x1, y1 = min(int(np.ceil(cx + half)), w), min(int(np.ceil(cy + half)), h)
         if x1 - x0 < 8 or y1 - y0 < 8:
@@ -169,16 +170,21 @@ def _run(mesh: Any, bgr: np.ndarray) -> np.ndarray | None:
     return pts * np.array([w, h, w], dtype=float)
 
 
-def _box(pts: np.ndarray) -> Box:
+def face_box(pts: np.ndarray) -> Box:
+    """The box around points ``(N, >=2)`` in pixels: ``(x0, y0, x1, y1)``."""
     (x0, y0), (x1, y1) = pts[:, :2].min(axis=0), pts[:, :2].max(axis=0)
     return float(x0), float(y0), float(x1), float(y1)
+
+
+def _centre(box: Box) -> tuple[float, float]:
+    return (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
 
 
 def _same_face(a: Box, b: Box) -> bool:
     """Whether ``a``'s centre lies within half of ``b``'s larger side of ``b``'s centre."""
     reach = max(b[2] - b[0], b[3] - b[1]) / 2
-    return (abs((a[0] + a[2]) - (b[0] + b[2])) / 2 < reach
-            and abs((a[1] + a[3]) - (b[1] + b[3])) / 2 < reach)
+    (ax, ay), (bx, by) = _centre(a), _centre(b)
+    return abs(ax - bx) < reach and abs(ay - by) < reach
 
 
 def _preferred(boxes: Sequence[Box], near: Box | None) -> list[Box]:
@@ -186,6 +192,5 @@ def _preferred(boxes: Sequence[Box], near: Box | None) -> list[Box]:
     ``near``."""
     if near is None:
         return sorted(boxes, key=lambda b: -(b[2] - b[0]) * (b[3] - b[1]))
-    cx, cy = (near[0] + near[2]) / 2, (near[1] + near[3]) / 2
-    return sorted(boxes, key=lambda b: ((b[0] + b[2]) / 2 - cx) ** 2
-                  + ((b[1] + b[3]) / 2 - cy) ** 2)
+    centre = _centre(near)
+    return sorted(boxes, key=lambda b: math.dist(_centre(b), centre))

@@ -242,15 +242,16 @@ class Holistic(Closing):
 
     def _face_from_facemesh(self, bgr: np.ndarray, pose: NDArray[np.float64] | None
                             ) -> NDArray[np.float64] | None:
+        from mocapnet_total.sources.facemesh import FaceMesh478, face_box
+
         if self._face_mesh is None:
-            from mocapnet_total.sources.facemesh import FaceMesh478
 
             self._face_mesh = FaceMesh478(static_image_mode=self._static,
                                       min_detection_confidence=self._confidence)
         face = self._face_mesh(bgr)
         if face is None or pose is None or pose[0, 3] < 0.5:  # no visible nose to check
             return face
-        (x0, y0), (x1, y1) = face[:, :2].min(axis=0), face[:, :2].max(axis=0)
+        x0, y0, x1, y1 = face_box(face)
         return face if x0 <= pose[0, 0] <= x1 and y0 <= pose[0, 1] <= y1 else None
 
     def close(self) -> None:
